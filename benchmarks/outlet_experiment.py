@@ -5,8 +5,9 @@ The symmetric-stress traction-free outlet asks for zero shear stress where Poise
 has 6 (1 - 2y)/Re; the outlet corners are singular and lower the pressure level of the
 whole channel by ~0.0019 at Re = 200 (rigid channel), which moves the limit points by
 ~0.19 in Re (dp_mid/dRe ~ -0.0098).  Supplying the Poiseuille shear traction at the outlet
-removes both the singularity and the shift.  This script is not part of the model (MODEL.md
-prescribes the traction-free outlet); it explains the difference to REFERENCE.md.
+removes both the singularity and the shift.  The "parallel" outlet (MODEL.md's default now)
+does the same inside the model; this script keeps the experiment that explained it, and
+prints the default's folds beside it for comparison.
 
     .venv/bin/python benchmarks/outlet_experiment.py 1 2 3      # mesh scales of "coarse"
 """
@@ -15,11 +16,16 @@ import os
 import sys
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
+sys.path.insert(0, os.path.dirname(__file__))
 
 from bifurc.channel import Channel  # noqa: E402
 from parallel_outflow import parallel_outflow_folds  # noqa: E402
 
 if __name__ == "__main__":
     for scale in [float(a) for a in sys.argv[1:]] or [1.0]:
-        folds = sorted(parallel_outflow_folds(Channel("coarse", scale=scale)), reverse=True)
-        print(json.dumps({"scale": scale, "folds": folds}), flush=True)
+        ch = Channel("coarse", scale=scale)
+        folds = sorted(parallel_outflow_folds(ch), reverse=True)
+        from fold_convergence import folds_on
+        default = folds_on("coarse", scale)["folds"]
+        print(json.dumps({"scale": scale, "traction_free_plus_poiseuille_traction": folds,
+                          "parallel_outlet": default}), flush=True)

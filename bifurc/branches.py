@@ -12,49 +12,61 @@ from __future__ import annotations
 from continuation import Branch, ContinuationParameters, continuation
 
 from .channel import Channel
-from .params import ParameterError, check_law, check_level, check_positive, make_parameters
-from .problem import ChannelProblem
+from .params import ParameterError, check_finite, check_level, check_positive, parameters_from_info
+from .problem import PARAMETERS, ChannelProblem
 
 BRANCH_NAMES = ("upper", "intermediate", "lower")
 
 
-def channel_settings(channel, par):
+def channel_settings(channel, par, param="re"):
     """What is needed to rebuild the problem of a branch file."""
-    return {"mesh": channel.level, "params": channel.params_info(par), "parameter": "re",
+    return {"mesh": channel.level, "params": channel.params_info(par), "parameter": param,
             "dofs": int(channel.model.n)}
 
 
 def problem_from_metadata(meta, channel=None):
     p = meta["params"]
     channel = channel or Channel(check_level(meta["mesh"]))
-    par = make_parameters(re=p["re"], c_lambda=p["c_lambda"], p_e=p["p_e"], T=p["T"], h=p["h"],
-                          law=check_law(p["law"]))
-    return channel, ChannelProblem(channel, par)
+    par = parameters_from_info(p)
+    return channel, ChannelProblem(channel, par, name=meta.get("parameter", "re"))
+
+
+def check_range(param, start, stop):
+    """start and stop of a trace in `param` (re, c_lambda: > 0; p_e, T: finite)."""
+    if param not in PARAMETERS:
+        raise ParameterError(f"param must be one of {', '.join(PARAMETERS)} (got {param!r})")
+    check = check_positive if param in ("re", "c_lambda") else check_finite
+    check(f"{param} start", start)
+    check(f"{param} stop", stop)
+    if start == stop:
+        raise ParameterError(f"the {param} stop must differ from its start (both {start})")
 
 
 def continuation_parameters(re_start, re_stop, ds=0.5, save_path=None, store_states="special",
-                            max_steps=1000):
-    """Settings of a Re trace: arclength steps of ds (in the channel's weighted norm),
-    bounded by [min, max] of the two ends, direction towards re_stop."""
-    check_positive("re_start", re_start)
-    check_positive("re_stop", re_stop)
-    if re_start == re_stop:
-        raise ParameterError(f"re_stop must differ from re_start (both {re_start})")
+                            max_steps=1000, param="re"):
+    """Settings of a trace in `param` (default Re) from re_start to re_stop: arclength steps
+    of ds (in the channel's weighted norm), bounded by [min, max] of the two ends, direction
+    towards re_stop."""
+    check_range(param, re_start, re_stop)
     check_positive("ds", ds)
     lo, hi = min(re_start, re_stop), max(re_start, re_stop)
     return ContinuationParameters(
         ds=ds, ds_min=1e-5, ds_max=max(4 * ds, 2.0), direction=1 if re_stop > re_start else -1,
-        p_min=lo - 1e-9, p_max=hi, max_steps=max_steps, newton_tol=1e-9,
+        p_min=lo - 1e-9 * max(1.0, abs(lo)), p_max=hi, max_steps=max_steps, newton_tol=1e-9,
         max_newton_iterations=8, save_path=save_path, store_states=store_states)
 
 
 def trace_branch(channel, par, re_start, re_stop, ds=0.5, out=None, resume=None, callback=None,
-                 store_states="special", log=None, stability=None):
-    """Trace the steady branch from re_start to re_stop (or resume the file `resume`).
+                 store_states="special", log=None, stability=None, param="re", branch=None):
+    """Trace the steady branch from re_start to re_stop (or resume the file `resume`); with
+    param = c_lambda, p_e or T the trace runs in that parameter from re_start to re_stop at
+    the Re (and other values) of `par`, starting on `branch` (bifurc.reach; None: the first
+    branch met from low Re).
     stability: None, or a dict of spectrum options (nev, band, backend): then every point
     gets its leading eigenvalues and unstable count, and eigenvalue crossings of the
     imaginary axis are located (bifurc.stability).  Returns the continuation Branch (saved
     at `out` after every point)."""
+    from .crossings import CrossingMonitor
     from .stability import SpectrumCache, finish_stability, stability_events
     if resume is not None:
         branch = Branch.load(resume)
@@ -64,17 +76,22 @@ def trace_branch(channel, par, re_start, re_stop, ds=0.5, out=None, resume=None,
         channel, problem = problem_from_metadata(meta, channel if channel and channel.level == meta["mesh"] else None)
         stability = meta.get("stability")
     else:
-        start = channel.steady(par.replace(re=float(re_start)), log=log)
-        problem = ChannelProblem(channel, start.par)
+        check_range(param, re_start, re_stop)
+        start = channel.steady(par.replace(**{param: float(re_start)}), log=log, branch=branch)
+        problem = ChannelProblem(channel, start.par, name=param)
     events = ()
+    save_path = resume if resume is not None else out
     if stability is not None:
         problem.spectrum = SpectrumCache(problem, **stability)
         events = stability_events(problem.spectrum)
+        first = (branch.resume["u"], branch.resume["p"]) if resume is not None else (start.U, float(re_start))
+        callback = CrossingMonitor(problem.spectrum, first, callback, save_path=save_path)
     if resume is not None:
         branch = continuation(problem, resume=resume, callback=callback, events=events)
     else:
-        prm = continuation_parameters(re_start, re_stop, ds, out, store_states)
-        meta = channel_settings(channel, start.par)
+        prm = continuation_parameters(re_start, re_stop, ds, out, store_states, param=param)
+        meta = channel_settings(channel, start.par, param)
+        meta["start_branch"] = start.branch if start.branch in BRANCH_NAMES else "upper"
         if stability is not None:
             meta["stability"] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in stability.items()}
         branch = continuation(problem, start.U, float(re_start), prm, callback=callback,
@@ -86,10 +103,20 @@ def trace_branch(channel, par, re_start, re_stop, ds=0.5, out=None, resume=None,
     return branch
 
 
-def branch_labels(branch: Branch, start_label="upper"):
+def branch_labels(branch: Branch, start_label=None):
     """Name of the steady branch of each point: the count of folds passed so far, starting
-    from `start_label` (a trace from low Re starts on the upper branch)."""
-    order = list(BRANCH_NAMES) if start_label == "upper" else list(BRANCH_NAMES[::-1])
+    from `start_label` (default: the branch the trace started on, recorded in its file;
+    "upper" for files without it).  From the intermediate branch the next limit point is
+    the upper one when the trace goes up in Re, the lower one when it goes down."""
+    meta = branch.settings.get("metadata", {})
+    start_label = start_label or meta.get("start_branch", "upper")
+    if start_label == "upper":
+        order = list(BRANCH_NAMES)
+    elif start_label == "lower":
+        order = list(BRANCH_NAMES[::-1])
+    else:
+        up = branch.settings.get("parameters", {}).get("direction", 1) > 0
+        order = ["intermediate", "upper", "lower"] if up else ["intermediate", "lower", "upper"]
     labels, k = [], 0
     fold_at = sorted(sp.index for sp in branch.folds)
     for i in range(len(branch)):
@@ -103,20 +130,27 @@ def branch_summary(branch: Branch):
     """The JSON view: points and special points (folds), with the run's provenance."""
     obs = branch.observables
     labels = branch_labels(branch)
+    from .stability import leading_from_observables
+    meta = branch.settings.get("metadata", {})
+    param = meta.get("parameter", "re")
+    fixed = {} if param == "re" or "params" not in meta else {"re": meta["params"]["re"]}
     points = []
     for i, re in enumerate(branch.params):
-        points.append({"re": re, **{k: obs[k][i] for k in ("y_min", "y_max", "p_mid", "P", "D") if k in obs},
+        points.append({param: re, **fixed, **{k: obs[k][i] for k in ("y_min", "y_max", "p_mid", "P", "D") if k in obs},
                        "ds": branch.step_sizes[i], "newton_iterations": branch.newton_iterations[i],
                        "branch": labels[i]})
+        if "unstable_count" in obs:
+            points[-1]["unstable_count"] = int(obs["unstable_count"][i])
+            points[-1]["leading_eigenvalues"] = [list(z) for z in leading_from_observables(obs, i)]
     specials = []
     crossings = [sp for sp in branch.special_points if sp.name == "eigen_fold"]
     for sp in branch.special_points:
         if sp.kind not in ("fold", "hopf"):
             continue
-        entry = {"kind": sp.kind, "re": sp.param,
+        entry = {"kind": sp.kind, param: sp.param, **fixed,
                  **{k: sp.observables.get(k) for k in ("y_min", "y_max", "p_mid", "P")}}
         for key in ("method", "converged", "iterations", "factorizations", "omega", "period", "branch",
-                    "mu_real"):
+                    "mu_real", "stability", "evaluations"):
             if key in sp.data:
                 entry[key] = sp.data[key]
         if sp.kind == "fold":
@@ -128,6 +162,11 @@ def branch_summary(branch: Branch):
     stats = dict(branch.statistics)
     steps = max(stats.get("accepted_steps", 0), 1)
     stats["factorizations_per_step"] = stats.get("factorizations_steps", 0) / steps
+    stability = branch.settings.get("metadata", {}).get("stability")
+    if stability is not None:
+        w, n = stability["band"]
+        stats["eigen_band"] = (f"targets i omega, omega = 0 ... {w:g} ({int(n)} targets), "
+                               f"{stability['nev']} eigenvalues each, backend {stability['backend']}")
     return {"metadata": branch.settings.get("metadata", {}), "points": points,
             "special_points": specials, "stop_reason": branch.stop_reason, "statistics": stats}
 
@@ -166,14 +205,7 @@ def state_at(channel, branch: Branch, re, label, par):
 
 
 def steady_on_branch(channel, par, label, log=None):
-    """The steady state at par.re on the named branch: "upper" is continued up from low Re,
-    "lower" down from high Re, "intermediate" lies between them.  Below Re = 200 the upper
-    branch is reached directly; otherwise the branch is traced through the limit points."""
-    if label not in BRANCH_NAMES:
-        raise ParameterError(f"branch must be one of {', '.join(BRANCH_NAMES)} (got {label!r})")
-    if label == "upper" and par.re <= 200.0:
-        return channel.steady(par, log=log).U
-    lo = min(par.re - 0.5, 200.0)
-    hi = max(par.re + 0.5, 203.0)
-    branch = trace_branch(channel, par, lo, hi, ds=0.5, store_states="all", log=log)
-    return state_at(channel, branch, par.re, label, par)
+    """The steady state at par.re on the named branch (bifurc.reach.steady_at: traced from
+    low Re through the limit points, for any c_lambda and p_e)."""
+    from .reach import steady_at
+    return steady_at(channel, par, label, log=log)[0]

@@ -18,7 +18,8 @@ from solvers import linear
 from solvers.mesh import channel_mesh
 from solvers.model import FluidBeamModel, ModelParameters
 from solvers.observables import Observer
-from solvers.steady import first_steady_state
+from solvers.newton import NewtonError
+from solvers.steady import solve_steady
 
 from .params import GEOMETRY, check_level
 
@@ -32,15 +33,17 @@ class SteadyState:
     energy: dict
     newton: dict
     timing: dict = field(default_factory=dict)
+    branch: str = "upper"      # upper, intermediate or lower (bifurc.reach)
 
 
 class Channel:
     """The channel on one named mesh level (coarse, medium, fine)."""
 
-    def __init__(self, level="coarse", scale=1.0, counts=None):
+    def __init__(self, level="coarse", scale=1.0, counts=None, wall_inertia=False):
+        """wall_inertia=True: wall-velocity unknowns for a wall mass > 0 (solvers/model.py)."""
         self.cmesh = channel_mesh(check_level(level), **GEOMETRY, scale=scale, counts=counts)
         self.level = self.cmesh.level
-        self.model = FluidBeamModel(self.cmesh)
+        self.model = FluidBeamModel(self.cmesh, wall_inertia=wall_inertia)
         self.observer = Observer(self.model)
 
     def mesh_info(self):
@@ -54,7 +57,7 @@ class Channel:
     def params_info(self, par: ModelParameters):
         d = par.as_dict()
         return {"re": d["re"], "c_lambda": d["c_lambda"], "c_kappa": d["c_kappa"], "p_e": d["p_e"],
-                "T": d["T"], "h": d["h"], **GEOMETRY, "law": d["law"]}
+                "T": d["T"], "h": d["h"], **GEOMETRY, "law": d["law"], "outlet": d["outlet"]}
 
     def observables(self, U):
         return self.observer.observables(U)
@@ -62,14 +65,30 @@ class Channel:
     def energy(self, U, par, Udot=None):
         return self.observer.energy(U, par, Udot)
 
-    def steady(self, par: ModelParameters, guess=None, log=None, tol=1e-9) -> SteadyState:
-        """Steady state at `par`: Newton from `guess`, or the robust path from low Re."""
+    def steady(self, par: ModelParameters, guess=None, log=None, tol=1e-9, branch=None) -> SteadyState:
+        """Steady state at `par`: Newton from `guess` (its branch is then not known: labelled
+        "given guess"), else the path from low Re through any limit points to `branch`
+        (None: the first branch met, upper where it exists; see bifurc.reach)."""
+        from .reach import steady_at
         t0 = time.perf_counter()
         a0, f0 = self.model.stats["assembly_seconds"], linear.FACTOR_STATS["factor_seconds"]
-        final, steps = first_steady_state(self.model, par, guess, log=log, tol=tol)
+        label, info = "given guess", {"path_steps": 0}
+        if guess is not None:
+            try:
+                U = solve_steady(self.model, par, guess, tol=tol).x
+            except NewtonError:
+                if log:
+                    log("Newton from the given guess failed; taking the path from low Re")
+                guess = None
+        if guess is None:
+            U, label, info = steady_at(self, par, branch, log=log)
+        final = solve_steady(self.model, par, U, tol=tol)      # polish; 0-1 iterations
         t1 = time.perf_counter()
         timing = {"assembly_s": self.model.stats["assembly_seconds"] - a0,
                   "factor_s": linear.FACTOR_STATS["factor_seconds"] - f0, "total_s": t1 - t0}
         return SteadyState(final.x, par, self.observables(final.x), self.energy(final.x, par),
                            {"iterations": final.iterations, "residual": final.residual,
-                            "path_steps": steps, "history": final.history}, timing)
+                            "path_steps": info.get("path_steps", 0),
+                            "trace_steps": info.get("trace_steps", 0),
+                            "folds_passed": info.get("folds", []), "history": final.history},
+                           timing, label)

@@ -7,6 +7,9 @@
     bifurc stability --re 195 --c-lambda 1600 [--branch upper|intermediate|lower] [--nev 6]
     bifurc cycle --re 199 --c-lambda 1600 [--branch upper|lower] [--start perturb|hopf] [--dt 0.01]
                  [--periods N | --t-end T] [--out c.npz] [--resume c.npz]
+    bifurc foldcurve --c-lambda-start 1600 --c-lambda-stop 4000 [--mesh coarse] [--json f]
+    bifurc neutral --c-lambda 100 --re-start 420 --re-stop 440 [--branch lower] [--json f]
+    bifurc orbit --re 430.3 --c-lambda 100 [--branch lower] [--from-hopf] [--continue-to RE2] [--json f]
     bifurc demo [--out out/]
 
 Every command prints a human table; --json writes machine-readable results.  Invalid
@@ -32,6 +35,12 @@ def _model_args(p, re_required=True):
     p.add_argument("--c-lambda", type=float, default=1600.0, help="extensional stiffness (> 0; default 1600)")
     p.add_argument("--p-e", type=float, default=1.95, help="external pressure (finite; default 1.95)")
     p.add_argument("--law", default="new", help="constitutive law: new (default) or old")
+    p.add_argument("--outlet", default="parallel", help="outlet condition: parallel (default; "
+                   "(-p I + grad u / Re) n = 0) or traction-free (sigma n = 0), MODEL.md")
+    p.add_argument("--wall-mass", type=float, default=0.0, help="wall inertia m per unit "
+                   "length (>= 0; default 0, MODEL.md \"Optional wall effects\")")
+    p.add_argument("--wall-damping", type=float, default=0.0, help="wall damping c_d per unit "
+                   "length (>= 0; default 0)")
     p.add_argument("--mesh", default="coarse", help="mesh level: coarse (default), medium or fine")
     p.add_argument("--json", metavar="FILE", help="also write the results to FILE as JSON")
 
@@ -39,8 +48,8 @@ def _model_args(p, re_required=True):
 def _eigen_args(p):
     p.add_argument("--nev", type=int, default=6, help="eigenvalues per target (default 6)")
     p.add_argument("--backend", default="slepc", choices=None, help="slepc (default) or arpack")
-    p.add_argument("--band", default="1.5,3", help="OMEGA_MAX,N: targets i omega, omega in "
-                   "[0, OMEGA_MAX] (default 1.5,3)")
+    p.add_argument("--band", default="3,4", help="OMEGA_MAX,N: targets i omega, omega in "
+                   "[0, OMEGA_MAX] (default 3,4)")
 
 
 def build_parser():
@@ -55,12 +64,23 @@ def build_parser():
     p.set_defaults(run=c.run_mesh)
 
     p = sub.add_parser("steady", help="one steady state: observables, energy budget, Newton")
+    p.add_argument("--branch", help="upper, intermediate or lower (default: the first branch met "
+                   "from low Re, upper where it exists); reached past any limit points")
     _model_args(p)
     p.set_defaults(run=c.run_steady)
 
-    p = sub.add_parser("branch", help="trace the steady branch in Re through the limit points")
+    p = sub.add_parser("branch", help="trace the steady branch in Re (or another parameter) "
+                       "through the limit points")
+    p.add_argument("--param", default="re", help="continuation parameter: re (default), c_lambda, "
+                   "p_e or T")
     p.add_argument("--re-start", type=float, help="Re of the first point (> 0; not with --resume)")
     p.add_argument("--re-stop", type=float, help="Re where the trace ends (> 0; not with --resume)")
+    p.add_argument("--start", type=float, help="first value of --param (the same as --re-start "
+                   "for re)")
+    p.add_argument("--stop", type=float, help="last value of --param")
+    p.add_argument("--re", type=float, help="Reynolds number of a trace in another parameter (> 0)")
+    p.add_argument("--branch", help="with --param other than re: start on this branch (upper, "
+                   "intermediate, lower; default the first met from low Re)")
     p.add_argument("--ds", type=float, default=0.5, help="first arclength step (> 0; default 0.5)")
     p.add_argument("--out", metavar="FILE", help="branch file, saved after every point (default branch.npz)")
     p.add_argument("--resume", metavar="FILE", help="continue the run saved in FILE")
@@ -72,7 +92,8 @@ def build_parser():
     p.set_defaults(run=c.run_branch)
 
     p = sub.add_parser("stability", help="leading eigenvalues of a steady state and the verdict")
-    p.add_argument("--branch", default="upper", help="upper (default), intermediate or lower")
+    p.add_argument("--branch", help="upper, intermediate or lower (default: the first branch met "
+                   "from low Re)")
     p.add_argument("--show", type=int, default=12, help="eigenvalues printed (default 12; all in --json)")
     _eigen_args(p)
     _model_args(p)
@@ -95,10 +116,16 @@ def build_parser():
     p.add_argument("--re", type=float, help="Reynolds number (> 0)")
     p.set_defaults(run=c.run_cycle)
 
+    from .curve_commands import add_curve_commands
+    from .orbit_commands import add_orbit_command
+    add_curve_commands(sub)
+    add_orbit_command(sub)
+
     p = sub.add_parser("demo", help="the built-in default job: steady states on the coarse mesh "
                        "at c_lambda = 1600, a figure and a JSON summary")
     p.add_argument("--out", default="out", help="output folder (default out/)")
     p.add_argument("--mesh", default="coarse", help="mesh level (default coarse)")
+    p.add_argument("--outlet", default="parallel", help="outlet condition: parallel (default) or traction-free")
     p.set_defaults(run=c.run_demo)
     return parser
 
@@ -114,6 +141,15 @@ def main(argv=None):
             raise
         print(f"bifurc: error: {err}", file=sys.stderr)
         return 2
+    except RuntimeError as err:
+        # numerical failures (Newton, continuation, eigen solves, time steps): one line naming
+        # what failed; the iteration history follows with BIFURC_DEBUG=1
+        if os.environ.get("BIFURC_DEBUG"):
+            raise
+        first = str(err).splitlines()[0] if str(err) else type(err).__name__
+        print(f"bifurc: failed: {type(err).__name__}: {first} (BIFURC_DEBUG=1 shows the details)",
+              file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("bifurc: interrupted (results computed so far are kept)", file=sys.stderr)
         return 130

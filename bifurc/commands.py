@@ -7,7 +7,7 @@ import sys
 import time
 
 from .channel import Channel
-from .params import ParameterError, check_level, make_parameters
+from .params import ParameterError, check_level, make_parameters, parameters_from_info
 from .storage import write_json
 
 
@@ -22,7 +22,9 @@ def _print_table(title, rows):
 
 def _params_from(args, re=None):
     return make_parameters(re=args.re if re is None else re, c_lambda=args.c_lambda,
-                           p_e=args.p_e, law=args.law)
+                           p_e=args.p_e, law=args.law, outlet=args.outlet,
+                           wall_mass=getattr(args, "wall_mass", 0.0),
+                           wall_damping=getattr(args, "wall_damping", 0.0))
 
 
 def run_mesh(args):
@@ -44,26 +46,31 @@ def steady_summary(ch, st):
             "energy": {"P": st.energy["P"], "F": st.energy["F"], "D": st.energy["D"],
                        "imbalance": st.energy["imbalance"],
                        "consistent": {"P": st.energy["P_reaction"], "F": st.energy["F_volume"],
-                                      "D": st.energy["D"],
+                                      "D": st.energy["D"], "W_outlet": st.energy["W_outlet"],
                                       "imbalance": st.energy["imbalance_consistent"]}},
-            "newton": {k: st.newton[k] for k in ("iterations", "residual", "path_steps")},
+            "branch": st.branch,
+            "newton": {k: st.newton[k] for k in ("iterations", "residual", "path_steps",
+                                                  "trace_steps", "folds_passed")},
             "timing": st.timing}
 
 
 def run_steady(args):
     par = _params_from(args)
     level = check_level(args.mesh)
-    ch = Channel(level)
-    st = ch.steady(par, log=lambda m: print(m, file=sys.stderr))
+    ch = Channel(level, wall_inertia=par.wall_mass > 0)
+    st = ch.steady(par, log=lambda m: print(m, file=sys.stderr), branch=args.branch)
     s = steady_summary(ch, st)
+    folds = ", ".join(f"{r:.6g}" for r in st.newton["folds_passed"]) or "none"
     _print_table(f"steady state, Re = {par.re:g}, c_lambda = {par.c_lambda:g}, p_e = {par.p_e:g}, "
-                 f"law = {par.law}, mesh = {level} ({s['mesh']['dofs']} dofs)",
-                 [*s["observables"].items(),
+                 f"law = {par.law}, outlet = {par.outlet}, mesh = {level} ({s['mesh']['dofs']} dofs)",
+                 [("branch", st.branch), ("limit points passed at Re", folds),
+                  *s["observables"].items(),
                   ("P (published form)", s["energy"]["P"]), ("F (boundary form)", s["energy"]["F"]),
                   ("D", s["energy"]["D"]), ("(P + F - D)/D", s["energy"]["imbalance"]),
                   ("P (inlet reaction)", s["energy"]["consistent"]["P"]),
                   ("F (volume form)", s["energy"]["consistent"]["F"]),
-                  ("(P_r + F_vol - D)/D", s["energy"]["consistent"]["imbalance"]),
+                  ("W_outlet (outlet work)", s["energy"]["consistent"]["W_outlet"]),
+                  ("(P_r + F_vol + W_out - D)/D", s["energy"]["consistent"]["imbalance"]),
                   ("Newton iterations", s["newton"]["iterations"]),
                   ("Newton residual", s["newton"]["residual"]),
                   ("parameter steps", s["newton"]["path_steps"]),
@@ -88,7 +95,7 @@ def run_demo(args):
     print(f"steady states, c_lambda = 1600, mesh {level} ({ch.model.n} dofs)")
     print(f"{'Re':>6} {'y_min':>10} {'y_max':>10} {'p_mid':>10} {'P':>10} {'D':>10} {'Newton':>6}")
     for re in (150.0, 175.0, 190.0, 195.0, 200.0):
-        st = ch.steady(make_parameters(re=re, c_lambda=1600.0), guess=U)
+        st = ch.steady(make_parameters(re=re, c_lambda=1600.0, outlet=args.outlet), guess=U)
         U = st.U
         states.append(st)
         o, e = st.observables, st.energy
@@ -97,7 +104,7 @@ def run_demo(args):
     fig1 = os.path.join(args.out, "demo_steady.png")
     plot_steady_states(ch, states, fig1)
     print("steady branch through the limit points, Re 195 -> 210")
-    branch = trace_branch(ch, make_parameters(re=195.0), 195.0, 210.0, ds=0.5,
+    branch = trace_branch(ch, make_parameters(re=195.0, outlet=args.outlet), 195.0, 210.0, ds=0.5,
                           out=os.path.join(args.out, "demo_branch.npz"))
     bs = branch_summary(branch)
     for sp in bs["special_points"]:
@@ -143,15 +150,16 @@ def _check_eigen_args(args):
 
 
 def run_stability(args):
-    from .branches import steady_on_branch
     from .problem import ChannelProblem
     from .stability import spectrum
     par = _params_from(args)
     _check_eigen_args(args)
-    if args.branch not in ("upper", "intermediate", "lower"):
+    if args.branch not in (None, "upper", "intermediate", "lower"):
         raise ParameterError(f"branch must be one of upper, intermediate, lower (got {args.branch!r})")
-    ch = Channel(check_level(args.mesh))
-    U = steady_on_branch(ch, par, args.branch, log=lambda m: print(m, file=sys.stderr))
+    ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
+    from .reach import steady_at
+    U, label, _ = steady_at(ch, par, args.branch, log=lambda m: print(m, file=sys.stderr))
+    args.branch = label
     sp = spectrum(ChannelProblem(ch, par), U, par.re, nev=args.nev, band=_band(args.band),
                   backend=args.backend)
     verdict = "stable" if sp.stable else f"unstable ({sp.unstable_count} eigenvalues with Re mu > 0)"
@@ -178,19 +186,33 @@ BRANCH_HEADER = (f"{'Re':>11} {'y_min':>10} {'y_max':>10} {'p_mid':>10} {'P':>10
                  f"{'ds':>9} {'Newton':>6}  branch")
 
 
+def branch_parameter(args):
+    """--param of `branch`, or the one a resumed file was traced in."""
+    if args.resume is not None:
+        from continuation import Branch
+        return Branch.load(args.resume).settings.get("metadata", {}).get("parameter", "re")
+    return args.param
+
+
 def run_branch(args):
     from tqdm import tqdm
     from .branches import branch_labels, branch_summary, trace_branch
-    if args.resume is None and (args.re_start is None or args.re_stop is None):
-        raise ParameterError("branch needs --re-start and --re-stop (or --resume FILE)")
-    par = _params_from(args, re=args.re_start or 1.0)
-    ch = Channel(check_level(args.mesh))
+    param = branch_parameter(args)
+    start = args.start if args.start is not None else (args.re_start if param == "re" else None)
+    stop = args.stop if args.stop is not None else (args.re_stop if param == "re" else None)
+    if args.resume is None and (start is None or stop is None):
+        raise ParameterError("branch needs --start and --stop (--re-start and --re-stop for Re), "
+                             "or --resume FILE")
+    if param != "re" and args.resume is None and args.re is None:
+        raise ParameterError(f"a trace in {param} needs --re (the Reynolds number, > 0)")
+    par = _params_from(args, re=(start or 1.0) if param == "re" else args.re)
+    ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
     out = args.out or args.resume or "branch.npz"
     print(f"steady branch, c_lambda = {par.c_lambda:g}, p_e = {par.p_e:g}, law = {par.law}, "
-          f"mesh = {ch.level} ({ch.model.n} dofs); "
-          + (f"resuming {args.resume}" if args.resume else f"Re {args.re_start:g} -> {args.re_stop:g}")
-          + f"; saved to {out} after every point")
-    print(BRANCH_HEADER)
+          f"outlet = {par.outlet}, mesh = {ch.level} ({ch.model.n} dofs); "
+          + (f"resuming {args.resume}" if args.resume else f"{param} {start:g} -> {stop:g}")
+          + f"; saved to {out} after every point", flush=True)
+    print(BRANCH_HEADER.replace("         Re", f"{param:>11}"), flush=True)
     bar = tqdm(desc="continuation", unit="pt", file=sys.stderr, leave=False,
                disable=not sys.stderr.isatty())
     seen = {"n": 0}
@@ -207,17 +229,23 @@ def run_branch(args):
     _check_eigen_args(args)
     if args.stability:
         stability = {"nev": args.nev, "band": _band(args.band), "backend": args.backend}
-    branch = trace_branch(ch, par, args.re_start, args.re_stop, ds=args.ds, out=out,
+    branch = trace_branch(ch, par, start, stop, ds=args.ds, out=out,
                           resume=args.resume, callback=progress, store_states=args.store,
-                          log=lambda m: print(m, file=sys.stderr), stability=stability)
+                          log=lambda m: print(m, file=sys.stderr), stability=stability,
+                          param=param, branch=args.branch if param != "re" else None)
     bar.close()
     if seen["n"] == 0:                      # resumed a finished branch: show it all
         progress(branch)
     summary = branch_summary(branch)
     print(f"stopped: {branch.stop_reason}")
     for sp in summary["special_points"]:
-        print(f"  {sp['kind']:5s} Re = {sp['re']:.6f}  y_min = {sp['y_min']:.6f}  "
-              f"y_max = {sp['y_max']:.6f}  p_mid = {sp['p_mid']:.6f}")
+        extra = (f"  omega = {sp['omega']:.6f}  period = {sp['period']:.4f}  |Re mu| = "
+                 f"{abs(sp['mu_real']):.1e}  stability {sp['stability']} ({sp['branch']} branch)"
+                 if sp["kind"] == "hopf" else "")
+        print(f"  {sp['kind']:5s} {param} = {sp[param]:.6f}  y_min = {sp['y_min']:.6f}  "
+              f"y_max = {sp['y_max']:.6f}  p_mid = {sp['p_mid']:.6f}{extra}")
+    if stability is not None or "eigen_band" in summary["statistics"]:
+        print(f"  eigenvalues searched: {summary['statistics'].get('eigen_band')}")
     st = summary["statistics"]
     print(f"  {st.get('accepted_steps', 0)} steps, {st.get('newton_iterations', 0)} Newton iterations, "
           f"{st.get('factorizations', 0)} factorisations "
@@ -242,13 +270,13 @@ def run_cycle(args):
     if args.resume is not None:
         meta = json.loads(open(f"{args.resume}.meta.json").read())
         p = meta["params"]
-        par = make_parameters(re=p["re"], c_lambda=p["c_lambda"], p_e=p["p_e"], T=p["T"], h=p["h"], law=p["law"])
+        par = parameters_from_info(p)
         ch = Channel(check_level(meta["mesh"]))
     else:
         par = _params_from(args)
         if args.branch not in ("upper", "lower"):
             raise ParameterError(f"branch must be upper or lower (got {args.branch!r})")
-        ch = Channel(check_level(args.mesh))
+        ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
     bar = tqdm(desc="time steps", unit="step", file=sys.stderr, disable=not sys.stderr.isatty())
 
     def progress(info):

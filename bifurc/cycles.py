@@ -44,11 +44,11 @@ class ChannelDAE:
         return self.model.jacobian(U, self.par, Udot)
 
     def mass(self, U):
-        return self.model.mass(U)
+        return self.model.mass(U, self.par)
 
     def iteration_matrix(self, U, Udot, c):
         m = self.model        # J and B share one pattern: J + c B without a sparse sum
-        return m.scatter.matrix(m.jacobian_data(U, self.par, Udot) + c * m.mass_data(U))
+        return m.scatter.matrix(m.jacobian_data(U, self.par, Udot) + c * m.mass_data(U, self.par))
 
     def wall(self, U):
         _, _, q = self.model.split(U)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from solvers.mesh import LEVELS
-from solvers.model import LAWS, ModelParameters
+from solvers.model import LAWS, OUTLETS, ModelParameters
 
 GEOMETRY = {"Lu": 5.0, "L": 5.0, "Ld": 30.0}
 
@@ -43,14 +43,44 @@ def check_law(law):
     return law
 
 
-def make_parameters(re=200.0, c_lambda=1600.0, p_e=1.95, T=0.0, h=0.01, c_kappa=None, law="new"):
+def check_outlet(outlet):
+    if outlet not in OUTLETS:
+        raise ParameterError(f"outlet must be one of {', '.join(OUTLETS)} (got {outlet!r})")
+    return outlet
+
+
+def _nonnegative(name, value):
+    v = _finite(name, value)
+    if v < 0:
+        raise ParameterError(f"{name} must be >= 0 (got {value!r})")
+    return v
+
+
+def make_parameters(re=200.0, c_lambda=1600.0, p_e=1.95, T=0.0, h=0.01, c_kappa=None, law="new",
+                    outlet="parallel", wall_mass=0.0, wall_damping=0.0):
     """Validated ModelParameters.  Allowed: re > 0, c_lambda > 0, p_e finite, T finite,
-    h > 0, c_kappa > 0 or None (= h^2/12 c_lambda), law in {new, old}."""
+    h > 0, c_kappa > 0 or None (= h^2/12 c_lambda), law in {new, old}, outlet in
+    {parallel (default), traction-free}, wall_mass >= 0 and wall_damping >= 0 (default 0,
+    MODEL.md "Optional wall effects"; wall_mass > 0 needs Channel(..., wall_inertia=True))."""
     return ModelParameters(
+        wall_mass=_nonnegative("wall_mass", wall_mass),
+        wall_damping=_nonnegative("wall_damping", wall_damping),
         re=_positive("re", re), c_lambda=_positive("c_lambda", c_lambda), p_e=_finite("p_e", p_e),
         T=_finite("T", T), h=_positive("h", h),
-        c_kappa=None if c_kappa is None else _positive("c_kappa", c_kappa), law=check_law(law))
+        c_kappa=None if c_kappa is None else _positive("c_kappa", c_kappa), law=check_law(law),
+        outlet=check_outlet(outlet))
+
+
+def parameters_from_info(p):
+    """ModelParameters from a params_info dict (JSON, branch and cycle files); files written
+    before the outlet option existed used the traction-free outlet."""
+    return make_parameters(re=p["re"], c_lambda=p["c_lambda"], p_e=p["p_e"], T=p["T"], h=p["h"],
+                           law=p["law"], outlet=p.get("outlet", "traction-free"))
 
 
 def check_positive(name, value):
     return _positive(name, value)
+
+
+def check_finite(name, value):
+    return _finite(name, value)

@@ -147,12 +147,80 @@ def plot_cycle(path, out):
     return out
 
 
+def _monotone_pieces(c, re):
+    """Pieces of a curve along which c_lambda is monotone (split at its turning points)."""
+    cuts = [0] + [i for i in range(1, len(c) - 1) if (c[i] - c[i - 1]) * (c[i + 1] - c[i]) < 0] + [len(c) - 1]
+    return [(c[a:b + 1], re[a:b + 1]) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
+
+
+def plot_curves(summary, path, title=None):
+    """The Re-c_lambda plane of a curves file (bifurc foldcurve / neutral JSON, or a list of
+    them): fold curves with the region of three steady states (between two fold curves)
+    shaded, neutral curves, codimension-2 points marked. c_lambda on a log axis when it
+    spans more than a decade."""
+    summaries = summary if isinstance(summary, list) else [summary]
+    fig, ax = plt.subplots(figsize=(7, 5))
+    pieces, c_all, marked = [], [], set()
+    colours = {"fold": "C0", "hopf": "C3"}
+    for s in summaries:
+        for curve in s["curves"]:
+            re = np.array([q["re"] for q in curve["points"]])
+            c = np.array([q["c_lambda"] for q in curve["points"]])
+            c_all += list(c)
+            kind = curve["kind"]
+            label = "fold (limit-point) curve" if kind == "fold" else "neutral (Hopf) curve"
+            ax.plot(re, c, "-", color=colours.get(kind, "k"), lw=1.5,
+                    label=None if kind in marked else label)
+            marked.add(kind)
+            if kind == "fold":
+                pieces += _monotone_pieces(c, re)
+        for sp in s.get("special_points", []):
+            if sp["kind"] in ("cusp", "bt", "zero_hopf", "neutral_saddle") and sp.get("re") is not None:
+                style = {"cusp": "k*", "bt": "ms", "zero_hopf": "gD", "neutral_saddle": "cv"}[sp["kind"]]
+                text = f"{sp['kind']} ({sp['re']:.2f}, {sp['c_lambda']:.1f})"
+                ax.plot(sp["re"], sp["c_lambda"], style, ms=11, label=text)
+    if len(pieces) >= 2:           # three steady states where two fold pieces cover c_lambda
+        grid = np.linspace(min(p[0].min() for p in pieces), max(p[0].max() for p in pieces), 400)
+        left, right = np.full(grid.size, np.inf), np.full(grid.size, -np.inf)
+        count = np.zeros(grid.size, dtype=int)
+        for pc, pre in pieces:
+            order = np.argsort(pc)
+            inside = (grid >= pc.min()) & (grid <= pc.max())
+            r = np.interp(grid[inside], pc[order], pre[order])
+            left[inside], right[inside] = np.minimum(left[inside], r), np.maximum(right[inside], r)
+            count[inside] += 1
+        where = count >= 2
+        ax.fill_betweenx(grid, np.where(where, left, np.nan), np.where(where, right, np.nan),
+                         where=where, color="C0", alpha=0.25, lw=0, label="three steady states")
+    if c_all and max(c_all) > 10 * max(min(c_all), 1e-300):
+        ax.set_yscale("log")
+    ax.set_xlabel("Re")
+    ax.set_ylabel("c_lambda")
+    args = summaries[0].get("arguments", {})
+    ax.set_title(title or "Re-c_lambda plane" + (f", mesh {args['mesh']}, outlet {args['outlet']}, "
+                                                 f"p_e = {args['p_e']:g}" if "mesh" in args else ""))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def plot_file(path, out=None):
-    """Figure of a file written by bifurc: a branch file (bifurcation diagram) or a cycle
-    checkpoint (time traces, phase portrait, wall snapshots)."""
+    """Figure of a file written by bifurc: a branch file (bifurcation diagram), a cycle
+    checkpoint (time traces, phase portrait, wall snapshots) or a curves file (JSON of
+    foldcurve / neutral: the Re-c_lambda plane)."""
+    import json
     import os
     from continuation import Branch
     out = out or os.path.splitext(path)[0] + ".png"
+    if path.endswith(".json"):
+        with open(path) as f:
+            summary = json.load(f)
+        if "curves" not in summary:
+            raise ValueError(f"{path}: no curves in it (an unfinished run? resume it first)")
+        return plot_curves(summary, out)
     if os.path.exists(f"{path}.meta.json"):
         return plot_cycle(path, out)
     return plot_branch(Branch.load(path), out)

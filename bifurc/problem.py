@@ -1,4 +1,4 @@
-"""The channel as a continuation problem in one parameter (Re or c_lambda).
+"""The channel as a continuation problem in one parameter (Re, c_lambda, p_e or T).
 
 It adapts the model's R(U; params) to the engine's R(u, p) and adds what the engine asks:
 exact second derivatives for fold refinement, the PARDISO factorisation, observables and
@@ -18,7 +18,7 @@ import numpy as np
 from solvers.linear import factorize
 
 COMPLEX_STEP = 1e-30
-PARAMETERS = ("re", "c_lambda")
+PARAMETERS = ("re", "c_lambda", "p_e", "T")
 
 
 class ChannelProblem:
@@ -73,7 +73,7 @@ class ChannelProblem:
 
     def mass(self, u, p):
         """B = dR/dUdot at the state u (for stability)."""
-        return self.model.mass(u)
+        return self.model.mass(u, self.par(p))
 
     def observables(self, u, p):
         obs = self.channel.observables(u)

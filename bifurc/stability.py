@@ -5,12 +5,12 @@ A steady state U0 of B(U) Udot + F(U) = 0 is stable when every finite eigenvalue
 has a negative real part.  The finite eigenvalues nearest a few targets on the imaginary
 axis are found by shift-invert (solvers/eigen.py); the band searched is always reported.
 
-Along a branch the spectrum becomes part of each point's data, and two test functions turn
-its changes into events that the continuation engine locates on the branch:
-  - "eigen_fold": the real eigenvalue nearest zero (it passes through zero at a limit point,
-    which the engine also finds from the tangent; the two locations are compared);
-  - "hopf": the largest real part of a complex pair (zero at a Hopf point); a located zero
-    is accepted only if a complex pair with |Re mu| below tolerance is really there.
+Along a branch the spectrum becomes part of each point's data (unstable count, leading
+eigenvalues).  Every crossing of the imaginary axis between two points is found and
+located by bifurc.crossings.CrossingMonitor (Hopf points, branch points); the "eigen_fold"
+event (a tracked real eigenvalue, located by the engine along the arclength) gives the zero
+of the real eigenvalue at a limit point, which the engine also finds from the tangent: the
+two locations are compared.
 The problem needs residual/jacobian/dparam for continuation and `mass(u, p)` = B.
 """
 from __future__ import annotations
@@ -22,7 +22,8 @@ import numpy as np
 from continuation import Event
 from solvers.eigen import eigs_near
 
-DEFAULT_BAND = (1.5, 3)        # omega_max, number of targets i omega on [0, omega_max]
+DEFAULT_BAND = (3.0, 4)        # omega_max, number of targets i omega on [0, omega_max]:
+                               # the channel's modes near the axis have omega 0.1-1.7
 REAL_TOL = 1e-9                # |Im mu| <= REAL_TOL (1 + |mu|): a real eigenvalue
 
 
@@ -77,21 +78,22 @@ def spectrum(problem, u, p, nev=6, band=DEFAULT_BAND, targets=None, backend="sle
 
 
 class SpectrumCache:
-    """The spectrum of the last (u, p) asked for: observables and both test functions of
-    one branch point share one eigen solve."""
+    """Spectra of the last few (u, p) asked for: observables, test functions and the crossing
+    monitor of one branch point share one eigen solve."""
 
-    def __init__(self, problem, **options):
-        self.problem, self.options = problem, options
-        self._key, self._value = None, None
+    def __init__(self, problem, size=4, **options):
+        self.problem, self.options, self.size = problem, options, size
+        self._entries = {}
         self.solves = 0
 
     def __call__(self, u, p):
         key = (hash(np.asarray(u).tobytes()), float(p))
-        if key != self._key:
-            self._value = spectrum(self.problem, u, p, **self.options)
-            self._key = key
+        if key not in self._entries:
+            if len(self._entries) >= self.size:
+                self._entries.pop(next(iter(self._entries)))
+            self._entries[key] = spectrum(self.problem, u, p, **self.options)
             self.solves += 1
-        return self._value
+        return self._entries[key]
 
 
 def eigen_fold_value(sp: Spectrum):
@@ -123,10 +125,12 @@ class _Tracker:
 
 
 def stability_events(cache: SpectrumCache, tolerance=1e-9):
-    """Events for the continuation engine: eigen_fold (a tracked real eigenvalue) and hopf
-    (the real part of a tracked complex pair), see the module docstring."""
-    return [Event("eigen_fold", _Tracker(cache, "real"), tolerance),
-            Event("hopf", _Tracker(cache, "pair"), tolerance)]
+    """Events for the continuation engine: eigen_fold (a tracked real eigenvalue), see the
+    module docstring; crossings of complex pairs are bifurc.crossings' job."""
+    return [Event("eigen_fold", _Tracker(cache, "real"), tolerance)]
+
+
+LEADING = 6      # eigenvalues kept per branch point
 
 
 def stability_observables(sp: Spectrum):
@@ -134,50 +138,38 @@ def stability_observables(sp: Spectrum):
     lead = sp.eigenvalues[0] if len(sp.eigenvalues) else complex("nan")
     pairs = sp.complex_pairs()
     lead_pair = pairs[np.argmax(pairs.real)] if len(pairs) else complex("nan")
-    return {"unstable_count": float(sp.unstable_count), "mu_real": float(lead.real),
-            "mu_imag": float(abs(lead.imag)), "pair_real": float(lead_pair.real),
-            "pair_imag": float(lead_pair.imag), "eigen_fold": eigen_fold_value(sp)}
+    out = {"unstable_count": float(sp.unstable_count), "mu_real": float(lead.real),
+           "mu_imag": float(abs(lead.imag)), "pair_real": float(lead_pair.real),
+           "pair_imag": float(lead_pair.imag), "eigen_fold": eigen_fold_value(sp)}
+    mu = sp.eigenvalues[sp.eigenvalues.imag >= 0][:LEADING]
+    for k in range(LEADING):
+        z = mu[k] if k < len(mu) else complex("nan")
+        out[f"mu{k}_re"], out[f"mu{k}_im"] = float(z.real), float(z.imag)
+    return out
 
 
-def hopf_data(sp: Spectrum, tol=1e-6):
-    """omega, period and critical eigenvector of the pair nearest the imaginary axis, if
-    its |Re mu| <= tol; else None (a complex pair turned real, not a Hopf point)."""
-    mu = sp.eigenvalues
-    pair = mu.imag > REAL_TOL * (1 + np.abs(mu))
-    if not pair.any():
-        return None
-    k = np.flatnonzero(pair)[np.argmin(np.abs(mu[pair].real))]
-    if abs(mu[k].real) > tol:
-        return None
-    omega = float(mu[k].imag)
-    return {"mu_real": float(mu[k].real), "omega": omega, "period": 2 * np.pi / omega,
-            "eigenvector_real": np.ascontiguousarray(sp.eigenvectors[:, k].real),
-            "eigenvector_imag": np.ascontiguousarray(sp.eigenvectors[:, k].imag)}
+def leading_from_observables(obs, i):
+    """[(Re mu, Im mu)] of point i of a branch (Im >= 0 halves, by real part)."""
+    return [(obs[f"mu{k}_re"][i], obs[f"mu{k}_im"][i]) for k in range(LEADING)
+            if f"mu{k}_re" in obs and np.isfinite(obs[f"mu{k}_re"][i])]
 
 
-def finish_stability(cache: SpectrumCache, branch, labels, hopf_tol=1e-6):
-    """After a run: turn located "hopf" events into Hopf points (omega, period, branch name,
-    critical eigenvector) or, when no pair sits on the axis there (a complex pair that
-    became real, a jump of the test function), into "pair_to_real" events; and pair each
+def finish_stability(cache: SpectrumCache, branch, labels):
+    """After a run: drop eigen_fold zeros that did not converge (a jump of the tracked
+    eigenvalue, not a special point), name the branch of every Hopf point, and pair each
     eigen_fold with the nearest located fold (their Re difference is stored)."""
     folds = [sp for sp in branch.special_points if sp.kind == "fold"]
-    # a zero that did not converge is a jump of the test function (its eigenvalue left
-    # the set searched, or turned real): not a special point
-    jumps = [sp for sp in branch.special_points if sp.kind == "event" and sp.name in ("eigen_fold", "hopf")
-             and not sp.data.get("converged", True)]
+    fold_steps = {f.index for f in folds}
+    # an eigen_fold zero that did not converge is a jump of the tracked eigenvalue; one on a
+    # step without a fold is a branch point, which the crossing monitor reports already
+    jumps = [sp for sp in branch.special_points if sp.kind == "event" and sp.name == "eigen_fold"
+             and (not sp.data.get("converged", True) or not fold_steps & {sp.index - 1, sp.index, sp.index + 1})]
     branch.special_points = [sp for sp in branch.special_points if not any(sp is j for j in jumps)]
     branch.statistics["discarded_eigen_events"] = branch.statistics.get("discarded_eigen_events", 0) + len(jumps)
+    branch.special_points.sort(key=lambda sp: (sp.index, sp.s))
     for sp in branch.special_points:
-        if sp.kind != "event" or sp.state is None:
-            continue
-        if sp.name == "hopf" and "omega" not in sp.data:
-            data = hopf_data(cache(sp.state, sp.param), tol=hopf_tol)
-            if data is None:
-                sp.name = "pair_to_real"
-            else:
-                sp.kind = "hopf"
-                data["branch"] = labels[min(max(sp.index, 0), len(labels) - 1)]
-                sp.data.update(data)
+        if sp.kind == "hopf" or sp.name == "branch_point":
+            sp.data["branch"] = labels[min(max(sp.index, 0), len(labels) - 1)]
         elif sp.name == "eigen_fold" and folds:
             nearest = min(folds, key=lambda f: abs(f.param - sp.param))
             sp.data["fold_re"] = nearest.param

@@ -1,55 +1,54 @@
 """The continuation loop: predictor, corrector, step control, events, storage.
 
-One accepted step: predict along the unit tangent (or secant) by ds, correct with Newton on
-the bordered system (continuation.corrector), take the new tangent from the corrector's last
-factorisation, and reject the step (halve ds, retry) if Newton failed or the tangent turned
-by more than max_tangent_angle (a sign of a jump to another branch or across a sharp fold).
-Then test the events on the step, locate their zeros, append the point, save, report.
+One accepted step: predict along the unit tangent (or secant) by ds, correct on the
+bordered system (continuation.corrector), take the new tangent, and reject the step (halve
+ds, retry) if the corrector failed or the tangent turned by more than max_tangent_angle (a
+sign of a jump to another branch or across a sharp fold). Then test the events on the step,
+locate their zeros, append the point, save, report.
+
+With the chord corrector every step factorises J once, at its predicted point: that is
+the chord matrix of the step (its distance to the corrected point is the predictor error,
+O(ds^2), so the contraction is Newton-like), it gives the tangent at the new point by a few
+refinement sweeps against J assembled there, and it serves, with the previous step's, the
+events located on the step. No factorisation is carried from step to step, so a resumed
+run repeats the uninterrupted one. Events are located on
+the stored step: a first guess from the cubic Hermite interpolant of the two end points and
+tangents (for the parameter bound and folds), or regula falsi on the end values, each trial
+point corrected with the held factorisation (solves, no new factorisation).
 """
 from __future__ import annotations
 
 import math
 import os
 import time
-from dataclasses import dataclass, field
-
 import numpy as np
 
 from .branch import Branch, SpecialPoint
-from .corrector import (Constraint, arclength_constraint, arclength_inner, arclength_norm,
-                        correct, natural_constraint, tangent_from)
+from .bordering import JacobianFactorization
+from .corrector import (arclength_constraint, arclength_inner, arclength_norm,
+                        correct, correct_chord, natural_constraint, refined_tangent, tangent_from)
 from .events import BoundEvent, Event, FoldEvent, locate_zero
 from .fold import refine_fold
 from .parameters import ContinuationParameters
 from .problem import EngineProblem, Tangent
+from .steps import LocationFailed as _LocationFailed
+from .steps import Point as _Point
+from .steps import Step as _Step
+from .steps import locate_on_step
 
 __all__ = ["continuation", "ContinuationError"]
 
 STATISTICS = ("accepted_steps", "rejected_steps", "angle_rejections", "corrector_failures",
               "newton_iterations", "factorizations", "factorizations_steps",
-              "factorizations_events", "factorizations_folds", "wall_time")
+              "factorizations_events", "factorizations_folds", "solves", "chord_refreshes",
+              "wall_time")
+
+
+CHORD_GROWTH = 2.0     # largest step growth factor of the chord step control
 
 
 class ContinuationError(RuntimeError):
     """The run could not start (e.g. the initial point does not converge)."""
-
-
-@dataclass
-class _Point:
-    u: np.ndarray
-    p: float
-    tangent: Tangent
-    observables: dict = field(default_factory=dict)
-    iterations: int = 0
-
-
-@dataclass
-class _Step:
-    start: _Point
-    end: _Point
-    constraint: Constraint     # value = ds; .at(s) gives the point at arclength s on the step
-    ds: float
-    angle: float
 
 
 def continuation(problem, u0=None, p0=None, params: ContinuationParameters | None = None,
@@ -101,9 +100,11 @@ class _Run:
             self.events.append(FoldEvent(params.fold_tolerance))
         obs = problem.observables
         if params.p_max < math.inf:
-            self.events.append(BoundEvent("p_max", lambda u, p: p, params.p_max, True))
+            self.events.append(BoundEvent("p_max", lambda u, p: p, params.p_max, True,
+                                          on_parameter=True))
         if params.p_min > -math.inf:
-            self.events.append(BoundEvent("p_min", lambda u, p: p, params.p_min, False))
+            self.events.append(BoundEvent("p_min", lambda u, p: p, params.p_min, False,
+                                          on_parameter=True))
         for name, (lo, hi) in params.observable_bounds.items():
             value = (lambda name: lambda u, p: obs(u, p)[name])(name)
             self.events.append(BoundEvent(f"observable_bounds[{name!r}] upper", value, hi, True))
@@ -111,16 +112,27 @@ class _Run:
         self.stats = {k: branch.statistics.get(k, 0) for k in STATISTICS}
         self.previous = None            # point before `current` (secant predictor)
         self.stopped = False
+        self.chord = params.corrector_for(problem.n) == "chord"
+        self.factorization = None       # chord: JacobianFactorization near `current`
+        self.last_rates = None          # chord: (contraction / ds^2, angle / ds) of the last step
 
     # ------------------------------------------------------------------ start
     def start(self, u0, p0, metadata):
         prm, problem = self.params, self.problem
-        t0, f0 = time.perf_counter(), problem.factorizations
-        c = correct(problem, u0, p0, natural_constraint(u0, p0, 1.0, 0.0),
-                    prm.newton_tol, prm.max_newton_iterations)
+        t0, f0, s0 = time.perf_counter(), problem.factorizations, problem.solves
+        fixed_p = natural_constraint(u0, p0, 1.0, 0.0)
+        if self.chord:    # full Newton (refresh_rate 0): one factorisation of J per iteration
+            c = correct_chord(problem, u0, p0, fixed_p, prm.newton_tol,
+                              prm.max_newton_iterations, None, refresh_rate=0.0)
+        else:
+            c = correct(problem, u0, p0, fixed_p, prm.newton_tol, prm.max_newton_iterations)
         if not c.converged:
             raise ContinuationError(f"the initial point at p0 = {p0} did not converge: {c.reason}")
-        t = tangent_from(problem, prm.theta, c.factorization)   # t.p > 0
+        if self.chord:
+            t = refined_tangent(problem, prm.theta, c.factorization, fixed_p, c.u, c.p)
+            self.factorization = c.factorization
+        else:
+            t = tangent_from(problem, prm.theta, c.factorization)   # t.p > 0
         self.current = _Point(c.u, c.p, Tangent(prm.direction * t.u, prm.direction * t.p),
                               problem.observables(c.u, c.p), c.iterations)
         missing = set(prm.observable_bounds) - set(self.current.observables)
@@ -137,6 +149,7 @@ class _Run:
         self.ds = prm.ds
         self.stats["newton_iterations"] += c.iterations
         self.stats["factorizations"] += problem.factorizations - f0
+        self.stats["solves"] += problem.solves - s0
         self.stats["wall_time"] += time.perf_counter() - t0
         self._record(self.current, 0.0)
         self._save()
@@ -149,18 +162,22 @@ class _Run:
         if "previous_u" in r:
             self.previous = _Point(np.array(r["previous_u"]), float(r["previous_p"]), None)
         self.ds = float(r["next_ds"])
+        if "last_contraction_rate" in r:
+            self.last_rates = (float(r["last_contraction_rate"]), float(r["last_turning_rate"]))
         self.g_values = self._event_values(self.current)
         self.branch.settings["parameters"] = self.params.to_dict()   # a later resume uses these
 
     # ------------------------------------------------------------------ loop
     def loop(self) -> Branch:
         prm, problem = self.params, self.problem
-        t_run, f_run = time.perf_counter(), problem.factorizations
+        t_run, f_run, s_run = time.perf_counter(), problem.factorizations, problem.solves
         wall0, fact0 = self.stats["wall_time"], self.stats["factorizations"]
+        solves0 = self.stats["solves"]
 
         def update_totals():
             self.stats["wall_time"] = wall0 + time.perf_counter() - t_run
             self.stats["factorizations"] = fact0 + problem.factorizations - f_run
+            self.stats["solves"] = solves0 + problem.solves - s_run
         try:
             while not self.stopped:
                 accepted = False
@@ -208,20 +225,37 @@ class _Run:
             constraint = natural_constraint(a.u, a.p, prm.direction, ds)
         else:
             constraint = arclength_constraint(problem, prm.theta, a.u, a.p, direction, ds)
-        c = correct(problem, a.u + ds * direction.u, a.p + ds * direction.p, constraint,
-                    prm.newton_tol, prm.max_newton_iterations)
+        guess_u, guess_p = a.u + ds * direction.u, a.p + ds * direction.p
+        if self.chord:    # J factorised at the predicted point: the chord matrix of the step
+            c = correct_chord(problem, guess_u, guess_p, constraint, prm.newton_tol,
+                              prm.max_chord_iterations,
+                              JacobianFactorization(problem, guess_u, guess_p),
+                              max_refreshes=prm.max_chord_refreshes)
+            self.stats["chord_refreshes"] += c.refreshes
+        else:
+            c = correct(problem, guess_u, guess_p, constraint, prm.newton_tol,
+                        prm.max_newton_iterations)
         self.stats["newton_iterations"] += c.iterations
         if not c.converged:
             self.stats["corrector_failures"] += 1
             return None, f"corrector at ds = {ds:.3g}: {c.reason}"
-        tangent = tangent_from(problem, prm.theta, c.factorization)
+        end_factorization = None
+        if self.chord:     # the same factorisation, refined against J at the new point
+            # (to 1e-6: the tangent predicts and tests the angle; the old engine's was off
+            # by the last Newton update; located points refine to 1e-11)
+            end_factorization = c.factorization
+            tangent = refined_tangent(problem, prm.theta, end_factorization, constraint, c.u, c.p,
+                                      rtol=1e-6)
+        else:
+            tangent = tangent_from(problem, prm.theta, c.factorization)
         angle = self._angle(a.tangent, tangent)
         if angle > prm.max_tangent_angle:
             self.stats["angle_rejections"] += 1
             return None, (f"tangent turned by {math.degrees(angle):.1f} deg > max_tangent_angle"
                           f" at ds = {ds:.3g} (possible branch jump)")
-        end = _Point(c.u, c.p, tangent, problem.observables(c.u, c.p), c.iterations)
-        return _Step(a, end, constraint, ds, angle), ""
+        end = _Point(c.u, c.p, tangent, problem.observables(c.u, c.p), c.iterations,
+                     c.contraction)
+        return _Step(a, end, constraint, ds, angle, end_factorization, self.factorization), ""
 
     def _predictor_direction(self) -> Tangent:
         """Unit tangent or secant; for natural continuation scaled to dp = direction."""
@@ -239,7 +273,22 @@ class _Run:
 
     def _next_step_size(self, step, rejected):
         prm = self.params
-        factor = min(2.0, max(0.5, prm.optimal_newton_iterations / max(step.end.iterations, 1)))
+        if self.chord:
+            # The contraction rate grows like the predictor error, ~ kappa ds^2, and the
+            # turning angle like ds; both coefficients grow fast towards a fold, so their
+            # growth over the last step is extrapolated. Aim at chord_contraction and at
+            # 0.6 max_tangent_angle: a rejected step costs a factorisation, and an accepted
+            # one only one.
+            kappa = max(step.end.contraction, 1e-6) / step.ds**2
+            turning = max(step.angle, 1e-9) / step.ds
+            grow_k = min(10.0, max(1.0, kappa / self.last_rates[0])) if self.last_rates else 1.0
+            grow_t = min(10.0, max(1.0, turning / self.last_rates[1])) if self.last_rates else 1.0
+            self.last_rates = (kappa, turning)
+            ds_new = min(math.sqrt(prm.chord_contraction / (kappa * grow_k)),
+                         0.6 * prm.max_tangent_angle / (turning * grow_t))
+            factor = min(CHORD_GROWTH, max(0.5, ds_new / step.ds))
+        else:
+            factor = min(2.0, max(0.5, prm.optimal_newton_iterations / max(step.end.iterations, 1)))
         # No growth right after a rejection or when the tangent already turns by half the
         # allowed angle: the next step would likely be rejected and cost factorisations.
         if rejected or step.angle > 0.5 * prm.max_tangent_angle:
@@ -270,6 +319,7 @@ class _Run:
                 special.index = index
                 self.branch.special_points.append(special)
         self.previous, end, ds = step.start, step.end, step.ds
+        self.factorization = step.factorization
         if bound is not None:
             self._stop(f"reached {bound[0].name} = {self._bound_value(bound[0].name)}")
             if bound[0].s <= 0:          # started on the bound, heading out: no new point
@@ -314,15 +364,25 @@ class _Run:
             point = self._point_at(step, s)
             return event(point.u, point.p, point.tangent), point
         try:
-            s, g, point, evaluations, converged = locate_zero(evaluate, 0.0, g_a, step.ds, g_b,
-                                                              tolerance)
+            if self.chord:
+                s, g, point, evaluations, converged, how = locate_on_step(
+                    self.problem, self.params, self.stats, step, event, g_a, g_b, tolerance)
+                note += how
+            else:
+                s, g, point, evaluations, converged = locate_zero(evaluate, 0.0, g_a, step.ds,
+                                                                  g_b, tolerance)
+                note += "sign change located by Illinois regula falsi on arclength"
         except _LocationFailed as exc:
             s, g, point, evaluations, converged = step.ds, g_b, None, 0, False
             note += f"location failed ({exc}), special point at the step end; "
         point = point or step.end
+        if point.tangent is None:      # a bound: the last point needs its tangent
+            point.tangent = refined_tangent(self.problem, self.params.theta,
+                                            step.nearest_factorization(s), step.constraint,
+                                            point.u, point.p)
         spent = self.problem.factorizations - f0
         self.stats["factorizations_events" if event.kind != "fold" else "factorizations_folds"] += spent
-        data = dict(method=note + "sign change located by Illinois regula falsi on arclength",
+        data = dict(method=note,
                     converged=bool(converged), evaluations=evaluations, factorizations=spent,
                     test_function=float(g))
         if event.kind == "fold":
@@ -338,7 +398,9 @@ class _Run:
         c = problem.weighted((1 - sigma) * a.tangent.u + sigma * b.tangent.u)
         fold = refine_fold(problem, a.u + sigma * (b.u - a.u), a.p + sigma * (b.p - a.p), c,
                            tol=prm.fold_tolerance, residual_tol=prm.newton_tol,
-                           max_iterations=prm.fold_max_iterations)
+                           max_iterations=prm.fold_max_iterations,
+                           factorization=step.nearest_factorization(sigma * step.ds)
+                           if self.chord else None, direct=not self.chord)
         self.stats["factorizations_folds"] += problem.factorizations - f0
         s = step.constraint.at(0.0).residual(fold.u, fold.p)
         converged = fold.converged
@@ -378,10 +440,9 @@ class _Run:
                                   tangent_p=cur.tangent.p, next_ds=self.ds)
         if self.previous is not None:
             self.branch.resume.update(previous_u=self.previous.u, previous_p=self.previous.p)
+        if self.last_rates is not None:
+            self.branch.resume.update(last_contraction_rate=self.last_rates[0],
+                                      last_turning_rate=self.last_rates[1])
         self.branch.statistics = dict(self.stats)
         if self.params.save_path:
             self.branch.save(self.params.save_path)
-
-
-class _LocationFailed(RuntimeError):
-    pass

@@ -23,6 +23,9 @@ class Event:
     """
 
     kind = "event"
+    # True if g may be evaluated at interpolated (not corrected) points: cheap, no state.
+    # The engine then takes its first guess of the zero from the step's Hermite interpolant.
+    interpolable = False
 
     def __init__(self, name: str, g, tolerance: float | None = None):
         if not callable(g):
@@ -42,6 +45,7 @@ class FoldEvent(Event):
     """Limit point: the parameter component of the tangent changes sign."""
 
     kind = "fold"
+    interpolable = True
 
     def __init__(self, tolerance: float | None = None):
         super().__init__("fold", lambda u, p, tangent: tangent.p, tolerance)
@@ -52,10 +56,13 @@ class BoundEvent(Event):
 
     kind = "bound"
 
-    def __init__(self, name: str, value_of, bound: float, upper: bool, tolerance=None):
+    def __init__(self, name: str, value_of, bound: float, upper: bool, tolerance=None,
+                 on_parameter=False):
         sign = 1.0 if upper else -1.0
         super().__init__(name, lambda u, p, t: sign * (value_of(u, p) - bound), tolerance)
         self.bound, self.upper = float(bound), upper
+        # a bound on p itself: its point is the corrected point at p = bound
+        self.on_parameter = self.interpolable = bool(on_parameter)
 
 
 def locate_zero(evaluate, s_a, g_a, s_b, g_b, tolerance, max_iterations=40):

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field
 __all__ = ["ContinuationParameters"]
 
 STATE_STORAGE = ("all", "special", "none")
+CORRECTORS = ("auto", "chord", "newton")
+NEWTON_BELOW = 16       # corrector="auto" uses "newton" for fewer unknowns than this
 
 
 @dataclass
@@ -31,6 +33,22 @@ class ContinuationParameters:
     max_newton_iterations: corrector iterations before the step counts as failed.
     optimal_newton_iterations: step adaptation aims at this many corrector iterations
         (grows the step when Newton is faster, shrinks it when slower, by at most 2x).
+    corrector: "chord" (modified Newton factoring J alone, once per step at its predicted
+        point; see continuation.corrector and continuation.bordering),
+        "newton" (full Newton on the directly factorised bordered matrix) or "auto"
+        (default): "newton" for n < 16 unknowns, where a factorisation costs no more than
+        a residual and quadratic convergence saves residual evaluations, "chord" otherwise.
+    max_chord_iterations: iterations of the chord corrector before the step counts as
+        failed (each is one solve with a kept factorisation, much cheaper than a Newton
+        iteration, and it contracts linearly, so more of them are allowed).
+    chord_contraction: in (0, 0.5); the chord step control aims at this contraction rate
+        |R_k+1| / |R_k| (it grows like the predictor error, ~ ds^2, since it measures how
+        far the factorised J is from the current one); the step also aims at a turning
+        angle of 0.6 max_tangent_angle. Rates above 0.5 call for a new factorisation.
+    max_chord_refreshes: new factorisations allowed within one step's chord corrector
+        (default 0: a step that contracts badly fails and is retried at half ds, with its
+        factorisation at the new predicted point; measured cheaper than refreshing at the
+        iterate on Bratu, the chain and the channel).
     max_tangent_angle: radians in (0, pi]; a step whose tangent turns by more than this
         is rejected as a possible branch jump (pi disables the check).
     theta: weight of the state in the arclength norm, in (0, 1).
@@ -57,6 +75,10 @@ class ContinuationParameters:
     newton_tol: float = 1e-10
     max_newton_iterations: int = 8
     optimal_newton_iterations: int = 3
+    corrector: str = "auto"
+    max_chord_iterations: int = 16
+    chord_contraction: float = 0.2
+    max_chord_refreshes: int = 0
     max_tangent_angle: float = math.pi / 6
     theta: float = 0.5
     predictor: str = "tangent"
@@ -76,6 +98,7 @@ class ContinuationParameters:
     def validate(self):
         _choice("method", self.method, ("arclength", "natural"))
         _choice("predictor", self.predictor, ("tangent", "secant"))
+        _choice("corrector", self.corrector, CORRECTORS)
         _choice("direction", self.direction, (1, -1))
         for name in ("ds", "ds_min", "ds_max", "newton_tol", "fold_tolerance", "event_tolerance"):
             _positive(name, getattr(self, name))
@@ -92,6 +115,10 @@ class ContinuationParameters:
         for name in ("max_steps", "max_newton_iterations", "optimal_newton_iterations",
                      "fold_max_iterations"):
             _integer_at_least(name, getattr(self, name), 1)
+        _integer_at_least("max_chord_iterations", self.max_chord_iterations, 1)
+        _integer_at_least("max_chord_refreshes", self.max_chord_refreshes, 0)
+        if not (isinstance(self.chord_contraction, (int, float)) and 0 < self.chord_contraction < 0.5):
+            raise ValueError(f"chord_contraction = {self.chord_contraction!r} must be in (0, 0.5)")
         if self.optimal_newton_iterations > self.max_newton_iterations:
             raise ValueError(f"optimal_newton_iterations = {self.optimal_newton_iterations} must be "
                              f"in [1, max_newton_iterations = {self.max_newton_iterations}]")
@@ -121,6 +148,12 @@ class ContinuationParameters:
                 raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.save_path is not None and not isinstance(self.save_path, str):
             self.save_path = str(self.save_path)
+
+    def corrector_for(self, n: int) -> str:
+        """The corrector used for a problem of n unknowns ("chord" or "newton")."""
+        if self.corrector != "auto":
+            return self.corrector
+        return "newton" if n < NEWTON_BELOW else "chord"
 
     def replace(self, **changes) -> "ContinuationParameters":
         """A validated copy with some fields changed."""

@@ -103,6 +103,17 @@ class FunctionProblem:
         return np.atleast_1d(np.asarray(self._dparam(u, p), dtype=float))
 
 
+class _CountedSolves:
+    """A factorisation whose solves are counted in the engine problem."""
+
+    def __init__(self, factorization, counter):
+        self._factorization, self._counter = factorization, counter
+
+    def solve(self, b, transpose=False):
+        self._counter.solves += 1
+        return self._factorization.solve(b, transpose=transpose)
+
+
 def _as_sparse(A):
     return sp.csr_matrix(A) if sp.issparse(A) else sp.csr_matrix(np.atleast_2d(np.asarray(A, float)))
 
@@ -116,7 +127,8 @@ class EngineProblem:
     """The user's problem seen by the engine: defaults filled in, factorisations counted.
 
     Every factorisation the engine performs goes through `factorize`, so `factorizations`
-    is the cost measure reported in the branch statistics.
+    is the cost measure reported in the branch statistics; `solves` counts the solves
+    with those factorisations (a transposed solve included).
     """
 
     def __init__(self, problem, n: int):
@@ -126,6 +138,7 @@ class EngineProblem:
         self.problem = problem
         self.n = int(n)
         self.factorizations = 0
+        self.solves = 0
         self.has_second_derivative = callable(getattr(problem, "second_derivative", None))
         self._factorize = getattr(problem, "factorize", None) or SuperLUFactorization
         weights = problem.inner_weights() if callable(getattr(problem, "inner_weights", None)) \
@@ -160,7 +173,7 @@ class EngineProblem:
 
     def factorize(self, A):
         self.factorizations += 1
-        return self._factorize(A)
+        return _CountedSolves(self._factorize(A), self)
 
     def weighted(self, a):
         """W a: the row vector of the functional b -> <a, b>."""

@@ -157,3 +157,16 @@ def stored_energies(el: BeamElements, q_local, T, c_lambda, c_kappa, p_e):
     return {"E_kappa": float(np.sum(el.w * c_kappa / 2 * tp**2)),
             "E_lambda": float(np.sum(el.w * (T * (lam - 1) + c_lambda / 2 * (lam - 1) ** 2))),
             "E_pe": float(-p_e * np.sum(el.w * a1 * y))}
+
+
+def mass_matrix(el: BeamElements):
+    """Consistent Hermite mass matrix per unit mass, int N^T N dl over the reference length,
+    the same for both displacement components: (ne, 8, 8) in the local dof order.  The wall
+    inertia m (MODEL.md, "Optional wall effects") adds m M_b d^2q/dt^2 to the beam rows and
+    the wall damping c_d adds c_d M_b dq/dt."""
+    NN = np.einsum("eq,eqk,eql->ekl", el.w, el.N, el.N)
+    M = np.zeros((el.ne, 8, 8))
+    xd, yd = np.array(X_DOFS), np.array(Y_DOFS)
+    M[:, xd[:, None], xd[None, :]] = NN
+    M[:, yd[:, None], yd[None, :]] = NN
+    return M

@@ -25,14 +25,16 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from skfem import CellBasis, ElementTriP1, ElementTriP2
+from skfem import BilinearForm, CellBasis, ElementTriP1, ElementTriP2, FacetBasis, asm
 
 from . import beam as bm
 from . import fluid as fl
 from .assembly import Scatter
 from .mesh import ChannelMesh
+from .wall import WallEffects
 
 LAWS = ("new", "old")
+OUTLETS = ("parallel", "traction-free")
 
 
 @dataclass(frozen=True)
@@ -45,6 +47,10 @@ class ModelParameters:
     h: float = 0.01            # beam thickness (sets c_kappa = h^2/12 c_lambda)
     c_kappa: float | None = None   # bending stiffness; None: h^2/12 c_lambda
     law: str = "new"           # constitutive law, "new" or "old"
+    outlet: str = "parallel"   # outlet condition, "parallel" or "traction-free" (MODEL.md)
+    wall_mass: float = 0.0     # wall inertia m per unit reference length (rho D); > 0 needs
+                               # a model built with wall_inertia=True (MODEL.md)
+    wall_damping: float = 0.0  # external viscous wall damping c_d per unit reference length
 
     @property
     def ck(self):
@@ -77,6 +83,12 @@ def _timed(method):
     return wrapper
 
 
+def _parallel_outlet(par):
+    if par.outlet not in OUTLETS:
+        raise ValueError(f"outlet must be one of {', '.join(OUTLETS)} (got {par.outlet!r})")
+    return par.outlet == "parallel"
+
+
 def _sparse(rows, cols, vals, shape):
     return sp.csr_matrix((vals, (rows, cols)), shape=shape)
 
@@ -84,7 +96,11 @@ def _sparse(rows, cols, vals, shape):
 class FluidBeamModel:
     """Residual, Jacobians and mass matrix of the channel on a reference mesh."""
 
-    def __init__(self, cmesh: ChannelMesh, intorder=5):
+    def __init__(self, cmesh: ChannelMesh, intorder=5, wall_inertia=False):
+        """wall_inertia=True appends the beam-velocity unknowns v (one per free beam dof) at
+        the end of U, with rows v - dq/dt = 0, so that a wall mass m > 0 can be used
+        (MODEL.md, "Optional wall effects"); without it U, J and B are those of the massless
+        wall.  Wall damping needs no extra unknowns."""
         self.cmesh = cmesh
         self.stats = {"assembly_seconds": 0.0, "assemblies": 0}
         self._state_cache = None
@@ -143,14 +159,18 @@ class FluidBeamModel:
         # --- reduced unknowns: [free velocities (component-major), pressures, free beam]
         vfree = np.flatnonzero(~np.concatenate([dirichlet, dirichlet]))
         self.n_vel, self.n_beam = len(vfree), len(beam_free)
-        n = self.n = self.n_vel + self.nP + self.n_beam
+        n0 = self.n_vel + self.nP + self.n_beam
+        self.wall = WallEffects(self.beam, beam_free, n0, wall_inertia)
+        self.wall_inertia = self.wall.inertia
+        n = self.n = self.wall.n
         self.vel_free, self.beam_free = vfree, beam_free
         red = -np.ones(2 * self.nV, int)
         red[vfree] = np.arange(self.n_vel)
         iface = np.concatenate([self.interface_nodes, self.nV + self.interface_nodes])
         self.iface_full, self.iface_red = iface, red[iface]
         self.p_slice = slice(self.n_vel, self.n_vel + self.nP)
-        self.b_slice = slice(self.n_vel + self.nP, n)
+        self.b_slice = slice(self.n_vel + self.nP, n0)
+        self.v_slice = self.wall.v_slice            # wall velocities (wall_inertia only)
         bred = -np.ones(self.nb, int)
         bred[beam_free] = self.n_vel + self.nP + np.arange(self.n_beam)
 
@@ -191,13 +211,40 @@ class FluidBeamModel:
         ir = self.iface_red[:, None]
         sc.add_block("ns_u", ir, ir, Id, Id)
         sc.add_block("ns_b", ir, iface[:, None], Id, self.Pcol_mesh)
+        self.wall.add_blocks(sc, bred, Prow_b)
         sc.finalize()
         self.scatter = sc
         self._constant_data = {}
+        self.outlet_matrix = self._outlet_matrix(Prow_v)
+        ko = (self.outlet_matrix @ Pcol_v).tocoo()
+        self.outlet_data = np.zeros(sc.nnz)          # -K_out on the pattern (per unit 1/Re)
+        np.add.at(self.outlet_data, sc.position(ko.row, ko.col), -ko.data)
         self.row_blocks = {"momentum": np.setdiff1d(red[plain], -1),
                            "no-slip": self.iface_red,
                            "continuity": np.arange(self.n_vel, self.n_vel + self.nP),
-                           "beam": np.arange(self.n_vel + self.nP, n)}
+                           "beam": np.arange(self.n_vel + self.nP, n0)}
+        if self.wall_inertia:
+            self.row_blocks["wall velocity"] = np.arange(n0, n)
+
+    def _outlet_matrix(self, Prow_v):
+        """K_out (reduced rows x full velocity): int_outlet ((grad u)^T n) . v ds with n = e_x,
+        i.e. rows v1 get du1/dx, rows v2 get du1/dy.  The "parallel" outlet adds -(1/Re) K_out u
+        to the momentum rows (MODEL.md): the symmetric-stress form's natural condition
+        sigma n = 0 becomes (-p I + (1/Re) grad u) n = 0, which every Poiseuille flow with zero
+        outlet pressure satisfies.  Section C never moves, so K_out is constant."""
+        m, x_out = self.cmesh.mesh, self.cmesh.L + self.cmesh.Ld
+        facets = m.facets_satisfying(lambda x: np.abs(x[0] - x_out) < 1e-9)
+        fb = FacetBasis(m, ElementTriP2(), facets=facets, intorder=4)
+        dx_form = BilinearForm(lambda u, v, w: u.grad[0] * v)
+        dy_form = BilinearForm(lambda u, v, w: u.grad[1] * v)
+        Kx, Ky = asm(dx_form, fb), asm(dy_form, fb)
+        Z = sp.csr_matrix((self.nV, self.nV))
+        self.outlet_full = sp.bmat([[Kx, Z], [Ky, Z]], format="csr")   # rows (v1, v2), cols (u1, u2)
+        return (Prow_v @ self.outlet_full).tocsr()
+
+    def _outlet_term(self, u, par):
+        """-K_out u (per unit 1/Re) for the parallel outlet, None for the traction-free one."""
+        return -(self.outlet_matrix @ u.ravel()) if _parallel_outlet(par) else None
 
     @staticmethod
     def _vector_map(Prow, rows, n_full):
@@ -290,11 +337,18 @@ class FluidBeamModel:
             R += st["Tu"] @ (r_tp + inv_re * r_visc).reshape(-1)
             visc += st["Tu"] @ r_visc.reshape(-1)
             R += st["Tp"] @ fl.continuity_residual(s).reshape(-1)
+        outlet = self._outlet_term(u, par)
+        if outlet is not None:
+            R += inv_re * outlet
+            visc += outlet
         fb = self._beam_forces(q, par, jacobian=False)
         R += self.Tb @ (par.T * fb["T"] + par.c_lambda * fb["lam"] + par.ck * fb["kap"]
                         + par.p_e * fb["pe"]).reshape(-1)
         # no-slip rows on the beam: u - C dq/dt
         R[self.iface_red] += u.ravel()[self.iface_full] - self.S[self.iface_full] @ qdot
+        wall = self.wall.loads(U, Udot, par, qdot, self.Tb)
+        if wall is not None:
+            R += wall
         if parts:
             return R, dict(visc=visc, beam=fb)
         return R
@@ -304,12 +358,22 @@ class FluidBeamModel:
         """The momentum residual at every velocity node (2 nV), Dirichlet ones included:
         at the inlet it is the reaction, whose work on the inlet profile is the consistent
         driving power."""
-        states, *_ = self._fluid_states(U, Udot)
+        states, u, *_ = self._fluid_states(U, Udot)
         out = np.zeros(2 * self.nV)
         for name, s in states.items():
             r_tp, r_visc = fl.momentum_residual(s)
             out += self.sets[name]["Eu"] @ (r_tp + r_visc / par.re).reshape(-1)
+        if _parallel_outlet(par):
+            out -= (self.outlet_full @ u.ravel()) / par.re
         return out
+
+    def outlet_work(self, U, par: ModelParameters):
+        """Rate of work of the outlet traction on the flow, (1/Re) int ((grad u)^T n) . u ds
+        for the parallel outlet (zero for parallel outflow), 0 for the traction-free one."""
+        if not _parallel_outlet(par):
+            return 0.0
+        u = self.split(U)[0].ravel()
+        return float(u @ (self.outlet_full @ u)) / par.re
 
     def _beam_forces(self, q, par, jacobian):
         ql = q[self.beam.dofs]
@@ -323,7 +387,11 @@ class FluidBeamModel:
         return out
 
     def dparam(self, U, par: ModelParameters, name, Udot=None):
-        """dR/d(name) for name in re, c_lambda, p_e, T."""
+        """dR/d(name) for name in re, c_lambda, p_e, T, wall_mass, wall_damping."""
+        if name in ("wall_mass", "wall_damping"):
+            self.wall.check(par)
+            qdot = self.split(U, np.zeros(self.n) if Udot is None else Udot)[4]
+            return self.wall.dparam(name, Udot, qdot, self.Tb)
         R, parts = self.residual(U, par, Udot, parts=True)
         fb = parts["beam"]
         if name == "re":
@@ -334,7 +402,8 @@ class FluidBeamModel:
             return self.Tb @ fb["pe"].reshape(-1)
         if name == "T":
             return self.Tb @ fb["T"].reshape(-1)
-        raise ValueError(f"unknown parameter {name!r}; choose re, c_lambda, p_e or T")
+        raise ValueError(f"unknown parameter {name!r}; choose re, c_lambda, p_e, T, wall_mass "
+                         "or wall_damping")
 
     # ------------------------------------------------------------------ matrices
     def jacobian(self, U, par: ModelParameters, Udot=None):
@@ -358,7 +427,9 @@ class FluidBeamModel:
         _, Kb = self._beam_forces(q, par, jacobian=True)
         blocks["bb"] = par.T * Kb["T"] + par.c_lambda * Kb["lam"] + par.ck * Kb["kap"] + par.p_e * Kb["pe"]
         blocks["ns_u"] = np.ones((len(self.iface_red), 1, 1))
-        return self.scatter.data(blocks) + inv_re * const["visc"] + const["pressure"]
+        blocks.update(self.wall.jacobian_blocks())
+        visc = const["visc"] + self.outlet_data if _parallel_outlet(par) else const["visc"]
+        return self.scatter.data(blocks) + inv_re * visc + const["pressure"]
 
     def _fixed_constants(self):
         """Contributions of the fixed elements that no state changes (sections A and C do
@@ -377,13 +448,15 @@ class FluidBeamModel:
 
     def mass(self, U, par: ModelParameters = None):
         """B(U) = dR/dUdot: fluid mass, ALE mesh-velocity coupling, added mass in the beam
-        rows, and -C in the no-slip rows."""
-        return self.scatter.matrix(self.mass_data(U))
+        rows, and -C in the no-slip rows; with par, also the wall terms c_d M_b (q columns)
+        and m M_b (v columns) of the beam rows.  With wall_inertia, -I in the v rows."""
+        return self.scatter.matrix(self.mass_data(U, par))
 
     @_timed
-    def mass_data(self, U):
+    def mass_data(self, U, par: ModelParameters = None):
         states, *_ = self._fluid_states(U, None)
         Muu, Muw = fl.mass_matrices(states["moving"])
         blocks = {"uu/moving": Muu.reshape(-1, 12, 12), "uD": Muw.reshape(-1, 12, 12),
                   "ns_b": -np.ones((len(self.iface_red), 1, 1))}
+        blocks.update(self.wall.mass_blocks(par))
         return self.scatter.data(blocks) + self._fixed_constants()["mass"]

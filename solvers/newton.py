@@ -12,6 +12,8 @@ import numpy as np
 
 from .linear import factorize as default_factorize
 
+ROW_FLOOR = 1e-16     # row-scaled convergence test: |R_i| <= max(tol, ROW_FLOOR sum_j |J_ij|)
+
 
 @dataclass
 class NewtonResult:
@@ -54,11 +56,17 @@ def _block_norms(R, blocks):
 
 def newton(residual, jacobian, x0, *, tol=1e-9, max_iterations=25, blocks=None,
            factorize=default_factorize, line_search=True, min_step=1 / 64, step_tol=1e-12,
-           raise_on_failure=True, callback=None):
+           raise_on_failure=True, callback=None, row_scaled=False):
     """Solve residual(x) = 0 from x0.
 
     tol: convergence when max|R| <= tol (absolute; the residual rows are the discrete
-    weak-form equations).  Also converged when the Newton step is below step_tol (1 + max|x|):
+    weak-form equations).  row_scaled=True tests |R_i| <= max(tol, ROW_FLOOR sum_j |J_ij|)
+    instead (row sums of the last Jacobian): rows whose coefficients are huge, such as the
+    beam rows at c_lambda = 1e12 (5e13 per unit displacement), cannot be evaluated more
+    accurately than about 2e-18 times their row sum (measured on the channel), far above any
+    absolute tol; ROW_FLOOR = 1e-16 sits 50 times above that floor, and below tol for every
+    row with coefficients under tol / 1e-16 (all rows at the reference parameters).  The
+    history still shows the unscaled norms.  Also converged when the Newton step is below step_tol (1 + max|x|):
     the residual has then reached its round-off floor.  Line search: halve the step until |R|_2 decreases
     (Armijo, down to min_step).  blocks: name -> row indices for the history table.
     """
@@ -68,8 +76,10 @@ def newton(residual, jacobian, x0, *, tol=1e-9, max_iterations=25, blocks=None,
     R = residual(x)
     res.assembly_seconds += time.perf_counter() - t
     norm2 = np.linalg.norm(R)
+    scale = 1.0                                       # row scales of the last Jacobian
     for it in range(max_iterations + 1):
         rmax = float(np.max(np.abs(R)))
+        rtest = float(np.max(np.abs(R) / scale))
         entry = {"iteration": it, "residual": rmax, "blocks": _block_norms(R, blocks)}
         res.history.append(entry)
         res.residual, res.iterations = rmax, it
@@ -78,7 +88,7 @@ def newton(residual, jacobian, x0, *, tol=1e-9, max_iterations=25, blocks=None,
         if not np.isfinite(rmax):
             res.message = "residual is not finite"
             break
-        if rmax <= tol:
+        if rtest <= tol:
             res.converged = True
             break
         if it == max_iterations:
@@ -87,6 +97,8 @@ def newton(residual, jacobian, x0, *, tol=1e-9, max_iterations=25, blocks=None,
         t = time.perf_counter()
         J = jacobian(x)
         res.assembly_seconds += time.perf_counter() - t
+        if row_scaled:
+            scale = np.maximum(1.0, ROW_FLOOR / tol * np.asarray(abs(J).sum(axis=1)).ravel())
         t = time.perf_counter()
         try:
             lu = factorize(J)
@@ -117,7 +129,7 @@ def newton(residual, jacobian, x0, *, tol=1e-9, max_iterations=25, blocks=None,
         small_step = dxmax <= step_tol * (1 + np.max(np.abs(x)))
         x, R, norm2 = x_new, R_new, n_new
         res.x = x
-        if small_step:
+        if small_step or (row_scaled and float(np.max(np.abs(R) / scale)) <= tol):
             rmax = float(np.max(np.abs(R)))
             res.history.append({"iteration": it + 1, "residual": rmax, "blocks": _block_norms(R, blocks)})
             res.converged, res.iterations, res.residual = True, it + 1, rmax

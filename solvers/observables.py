@@ -12,6 +12,9 @@ Energy rates, all per unit depth:
       P_r + F_vol = D exactly for a discrete steady state.
   F   boundary form  -[int |u|^2/2 u1 dy],   F_vol  volume form  -int (u . grad u) . u dA
   D   (1/Re) int (grad u + grad u^T) : grad u dA
+  W_outlet  work rate of the outlet traction: (1/Re) int ((grad u)^T e_x) . u dy with the
+      parallel outlet (zero for parallel outflow), 0 with the traction-free one; the
+      consistent steady budget is P_r + F_vol + W_outlet = D.
 """
 from __future__ import annotations
 
@@ -68,22 +71,26 @@ class Observer:
 
     def energies(self, U, par):
         """Stored energies of a state: kinetic E_K = int |u|^2/2 dA over the deformed domain,
-        bending E_kappa, stretching E_lambda, external-pressure potential E_pe."""
+        bending E_kappa, stretching E_lambda, external-pressure potential E_pe, and with a
+        wall mass E_wall = int m/2 |x_b dot|^2 dl."""
         model = self.model
         _, _, q = model.split(U)
         states, *_ = model._fluid_states(U, None)
         E_K = sum(float(np.sum(s.W * np.einsum("eqi,eqi->eq", s.u, s.u))) / 2 for s in states.values())
         from .beam import stored_energies
         out = {"E_K": E_K}
+        if par.wall_mass:
+            out["E_wall"] = model.wall.kinetic_energy(U, par)
         out.update(stored_energies(model.beam, q[model.beam.dofs], par.T, par.c_lambda, par.ck, par.p_e))
         return out
 
     def energy(self, U, par, Udot=None):
         """Energy rates of a state (see the module docstring).  Always: P, F, D, P_reaction,
-        F_volume and the imbalances (P + F - D)/D, (P_r + F_vol - D)/D.  With Udot (a
+        F_volume, W_outlet and the imbalances (P + F - D)/D, (P_r + F_vol + W_outlet - D)/D.  With Udot (a
         moving state) also the exact rates of the stored energies, K (kinetic), U_kappa,
-        U_lambda, P_e, and the consistent imbalance (P_r + F_vol + P_e - K - D - U_kappa -
-        U_lambda)/D, which vanishes to solver tolerance for a solution of the DAE; here
+        U_lambda, P_e, and the consistent imbalance (P_r + F_vol + W_outlet + P_e - K - D -
+        U_kappa - U_lambda - K_wall - D_wall)/D (wall terms: MODEL.md, "Optional wall
+        effects"; 0 by default), which vanishes to solver tolerance for a solution of the DAE; here
         F_vol = -int J [(L (u - w)) . u - div_x(w) |u|^2/2] dX is the ALE volume form."""
         model = self.model
         u, p, q = model.split(U)
@@ -108,9 +115,11 @@ class Observer:
         r_full = model.full_momentum_residual(U, par, Udot)
         inlet = np.concatenate([model.inlet_nodes, model.nV + model.inlet_nodes])
         P_r = float(r_full[inlet] @ model.u_inlet.ravel()[inlet])
+        W_out = model.outlet_work(U, par)
         D, F_vol = float(D), float(F_vol)
-        out = {"P": P, "F": F, "D": D, "P_reaction": P_r, "F_volume": F_vol,
-               "imbalance": (P + F - D) / D, "imbalance_consistent": (P_r + F_vol - D) / D}
+        out = {"P": P, "F": F, "D": D, "P_reaction": P_r, "F_volume": F_vol, "W_outlet": W_out,
+               "imbalance": (P + F - D) / D,
+               "imbalance_consistent": (P_r + F_vol + W_out - D) / D}
         if Udot is not None:
             from .beam import internal_forces, pressure_load
             *_, qdot = model.split(U, Udot)
@@ -120,8 +129,10 @@ class Observer:
             Uk = par.ck * rate(f["kap"])
             Ul = par.T * rate(f["T"]) + par.c_lambda * rate(f["lam"])
             Pe = -par.p_e * rate(pressure_load(model.beam, ql, jacobian=False))
-            out.update(K=float(K), U_kappa=Uk, U_lambda=Ul, P_e=Pe,
-                       imbalance_consistent=(P_r + F_vol + Pe - K - D - Uk - Ul) / D)
+            K_w, D_w = model.wall.budget_terms(Udot, par, qdot)
+            out.update(K=float(K), U_kappa=Uk, U_lambda=Ul, P_e=Pe, K_wall=K_w, D_wall=D_w,
+                       imbalance_consistent=(P_r + F_vol + W_out + Pe - K - D - Uk - Ul
+                                             - K_w - D_w) / D)
         return out
 
 

@@ -15,11 +15,13 @@ from .linear import factorize
 from .newton import NewtonError, newton
 
 START_RE = 50.0   # the beam is inflated and taut there at the reference stiffnesses
+REFERENCE_START = {"c_lambda": 1600.0, "p_e": 1.95, "T": 0.0}   # Newton converges there at START_RE
 
 
 def solve_steady(model, par, U0, **kw):
     """Newton for F(U; par) = 0 from U0; returns a NewtonResult (raises NewtonError)."""
     kw.setdefault("blocks", model.row_blocks)
+    kw.setdefault("row_scaled", True)
     return newton(lambda x: model.residual(x, par), lambda x: model.jacobian(x, par), U0, **kw)
 
 
@@ -86,20 +88,40 @@ def step_parameters(model, U, par0, par1, dt=0.25, dt_min=1e-4, max_steps=200, l
     return U, last, steps
 
 
+def low_re_start(model, par, log=None, **kw):
+    """A steady state at Re = min(START_RE, par.re) and the other parameters of `par`: Newton
+    from the rigid Poiseuille flow there; if that fails (a flat beam whose only stiffness is
+    bending, e.g. c_lambda = 1e8, takes a first step far too large), from the reference
+    stiffnesses (REFERENCE_START), then along the geometric/linear parameter path to `par`.
+    Returns (NewtonResult, parameter steps)."""
+    re0 = min(START_RE, par.re)
+    start = par.replace(re=re0)
+    try:
+        return solve_steady(model, start, model.poiseuille_state(re0), max_iterations=40, **kw), 0
+    except NewtonError:
+        reference = start.replace(**REFERENCE_START)
+        if reference == start:
+            raise
+        if log:
+            log(f"Newton at {start} failed from the rigid channel; stepping from {REFERENCE_START}")
+    res = solve_steady(model, reference, model.poiseuille_state(re0), max_iterations=40, **kw)
+    _, res, steps = step_parameters(model, res.x, reference, start, log=log, **kw)
+    return res, steps
+
+
 def first_steady_state(model, par, U0=None, log=None, **kw):
-    """A steady state at `par`: Newton from U0 if given, else the robust path from the
-    rigid Poiseuille flow at Re = min(START_RE, par.re).  Returns (NewtonResult of the
-    last corrector, number of parameter steps taken)."""
+    """A steady state at `par`: Newton from U0 if given, else the low-Re start and natural
+    stepping in Re (which stops at a fold: bifurc.reach passes folds by arclength).
+    Returns (NewtonResult of the last corrector, number of parameter steps taken)."""
     if U0 is not None:
         try:
             return solve_steady(model, par, U0, **kw), 0
         except NewtonError:
             if log:
                 log("Newton from the given guess failed; taking the path from low Re")
-    re0 = min(START_RE, par.re)
-    start = par.replace(re=re0)
-    res = solve_steady(model, start, model.poiseuille_state(re0), max_iterations=40, **kw)
+    res, steps0 = low_re_start(model, par, log=log, **kw)
+    start = par.replace(re=min(START_RE, par.re))
     if start == par:
-        return res, 0
+        return res, steps0
     _, res, steps = step_parameters(model, res.x, start, par, log=log, **kw)
-    return res, steps
+    return res, steps0 + steps

@@ -2,7 +2,9 @@
 
 The integrator sees a duck-typed `dae`: residual(U, Udot); jacobian(U, Udot) = dR/dU at fixed
 Udot, including d(B(U) Udot)/dU; mass(U) = B(U); optionally iteration_matrix(U, Udot, c) =
-dR/dU + c B and observe(t, U, Udot) -> dict of floats (recorded at every accepted step).
+dR/dU + c B, observe(t, U, Udot) -> dict of floats (recorded at every accepted step) and
+at_time(t), called before each step attempt with its new time (a residual with explicit time
+dependence, e.g. a forcing S(t); without it a clock unknown tau' = 1 does the same).
 
 Scheme: variable-step BDF2, h = t_{n+1} - t_n, w = h / (t_n - t_{n-1}),
     Udot_{n+1} = [alpha (U_{n+1} - U_n) - gamma (U_n - U_{n-1})] / h,
@@ -212,6 +214,8 @@ class _Integrator:
     # --- one step attempt from the history (ts, Us) to t_new
     def attempt(self, t_new):
         o, ts, Us = self.o, self.ts, self.Us
+        if hasattr(self.dae, "at_time"):          # explicit time dependence of R
+            self.dae.at_time(t_new)
         h = t_new - ts[-1]
         order = 1 if (o["scheme"] == "bdf1" or len(Us) == 1) else 2
         alpha, gamma = bdf_coefficients(h, None if order == 1 else ts[-1] - ts[-2])
@@ -383,6 +387,8 @@ def integrate(dae, U0, t0=0.0, t_end=None, n_steps=None, dt=None, *, scheme="bdf
                     h = t_end - t
             else:
                 target = min(run.t0 + (run.grid + 1) * dt, t_end)
+                if t_end - target <= 1e-9 * dt:     # t_end on the grid up to round-off: land
+                    target = t_end                  # on it, leave no sliver of a step
                 h = min(run.h, target - t)
             t_new = target if h >= (target - t) * (1 - 1e-9) else t + h
             try:

@@ -14,9 +14,9 @@ def coarse():
 
 
 @functools.lru_cache(maxsize=None)
-def _steady(level, re, c_lambda, law):
+def _steady(level, re, c_lambda, law, outlet):
     ch = _channel(level)
-    return ch.steady(make_parameters(re=re, c_lambda=c_lambda, law=law))
+    return ch.steady(make_parameters(re=re, c_lambda=c_lambda, law=law, outlet=outlet))
 
 
 @functools.lru_cache(maxsize=None)
@@ -26,9 +26,10 @@ def _channel(level):
 
 @pytest.fixture(scope="session")
 def steady_state():
-    """steady_state(level, re, c_lambda=1600, law='new') -> SteadyState (cached)."""
-    def get(level, re, c_lambda=1600.0, law="new"):
-        return _steady(level, float(re), float(c_lambda), law)
+    """steady_state(level, re, c_lambda=1600, law='new', outlet='parallel') -> SteadyState
+    (cached)."""
+    def get(level, re, c_lambda=1600.0, law="new", outlet="parallel"):
+        return _steady(level, float(re), float(c_lambda), law, outlet)
     return get
 
 

@@ -1,7 +1,6 @@
-"""The channel with the Poiseuille ("parallel outflow") shear traction supplied at the
-outlet: not the model (MODEL.md prescribes the traction-free symmetric-stress outlet), but
-the variant that explains the limit points of REFERENCE.md (see test_branch.py and
-benchmarks/outlet_experiment.py).  R(u, Re) - load / Re, load / Re being the discrete
+"""The traction-free outlet with the Poiseuille shear traction supplied at it: the experiment
+that explained the limit points of REFERENCE.md before the parallel outlet existed as a model
+option (benchmarks/outlet_experiment.py compares the two).  R(u, Re) - load / Re, load / Re being the discrete
 outlet shear traction int 6 (1 - 2y)/Re v2 dy of Poiseuille flow."""
 from bifurc.problem import ChannelProblem
 from test_poiseuille import outlet_shear_load
@@ -10,7 +9,7 @@ from test_poiseuille import outlet_shear_load
 class ParallelOutflow(ChannelProblem):
 
     def __init__(self, channel, par):
-        super().__init__(channel, par, energy=False)
+        super().__init__(channel, par.replace(outlet="traction-free"), energy=False)
         self.load1 = outlet_shear_load(channel, 1.0)
 
     def residual(self, u, p):
@@ -29,7 +28,7 @@ def parallel_outflow_folds(channel, re0=201.0, re1=202.8):
     from bifurc.params import make_parameters
     from continuation import continuation
     from solvers.newton import newton
-    par = make_parameters(re=re0)
+    par = make_parameters(re=re0, outlet="traction-free")
     pb = ParallelOutflow(channel, par)
     U = newton(lambda x: pb.residual(x, re0), lambda x: pb.jacobian(x, re0), channel.steady(par).U).x
     b = continuation(pb, U, re0, continuation_parameters(re0, re1, 0.3))

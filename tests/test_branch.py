@@ -16,9 +16,9 @@ from bifurc.branches import branch_labels, branch_summary, trace_branch
 from bifurc.params import make_parameters
 from continuation import Branch
 
-COARSE_FOLDS = [  # (Re, y_min) measured on coarse, new law, c_lambda = 1600, p_e = 1.95
-    (202.14774168963, 0.98018897893),
-    (201.68155823632, 0.92227054828),
+COARSE_FOLDS = [  # (Re, y_min) measured on coarse, new law, c_lambda = 1600, p_e = 1.95,
+    (202.32320351411, 0.98024825769),   # parallel outlet (the default); with the traction-free
+    (201.85334572876, 0.92220405854),   # one they were 202.14774168963 and 201.68155823632
 ]
 
 
@@ -129,8 +129,13 @@ def test_killed_run_resumes_without_losing_a_point(coarse, coarse_branch, tmp_pa
     saved = Branch.load(path)
     assert len(saved) == 14 and saved.stop_reason.startswith("interrupted")
     resumed = trace_branch(coarse, None, None, None, resume=str(path))
+    # Entry by entry.  Not bitwise: the chord corrector stops at its tolerance with linear
+    # convergence, and PARDISO's threaded factorisation is not bitwise reproducible (two
+    # factorisations of one coarse Jacobian differed by 3.6e-12 in a solve, measured), so
+    # the step sizes of the resumed run differ in their last digits; the points then agree
+    # to about 1e-7 and the refined folds (quadratic Newton) to round-off.
     assert len(resumed) == len(branch)
-    np.testing.assert_allclose(resumed.params, branch.params, rtol=1e-10)
+    np.testing.assert_allclose(resumed.params, branch.params, rtol=1e-6)
     assert [sp.param for sp in resumed.folds] == pytest.approx([sp.param for sp in branch.folds], rel=1e-10)
 
 
@@ -152,23 +157,27 @@ def test_cli_branch_json_and_plot(coarse_branch, tmp_path):
 def test_fine_folds_and_the_reference():
     """REFERENCE.md: upper limit point Re = 202.316, lower 201.834.
 
-    With the traction-free outlet of MODEL.md ours converge (benchmarks/fold_convergence.py,
-    coarse * 1 ... 4, order ~1.25) to 202.128 and 201.663: 0.19 and 0.17 lower, because the
-    singular outlet corners of that condition lower the pressure in the whole channel (rigid
-    channel, Re = 200: p at the beam midpoint 1.94813 instead of the Poiseuille 1.95, and the
-    folds move by dRe = dp / (dp_mid/dRe) ~ -0.0019 / -0.0098).  So: (a) on fine, the
-    traction-free folds agree with the extrapolated values of the convergence study; (b) with
-    the Poiseuille shear traction supplied at the outlet (tests/parallel_outflow.py) the
-    folds come out within 0.05 of REFERENCE.md."""
+    With the default parallel outlet our fine folds lie within 0.02 of them (the convergence
+    study, benchmarks/fold_convergence.py, coarse * 1 ... 4, puts the converged values within
+    2e-5 of fine).  With the traction-free outlet they converge (order ~1.25) to 202.128 and
+    201.663: 0.19 and 0.17 lower, because the singular outlet corners of that condition lower
+    the pressure in the whole channel (rigid channel, Re = 200: p at the beam midpoint
+    1.94813 instead of the Poiseuille 1.95; the folds move by dp / (dp_mid/dRe) ~ -0.0019 /
+    -0.0098).  The experiment that found this (the Poiseuille shear traction supplied at the
+    traction-free outlet, tests/parallel_outflow.py) gives the same folds as the parallel
+    outlet: Poiseuille flow satisfies both outlet conditions."""
     from bifurc.channel import Channel
     from parallel_outflow import parallel_outflow_folds
     ch = Channel("fine")
-    b = trace_branch(ch, make_parameters(re=201.0, c_lambda=1600.0), 201.0, 202.8, ds=0.3)
-    folds = sorted(sp.param for sp in b.folds)
-    print("fine, traction-free outlet:", folds)
-    assert folds[0] == pytest.approx(201.6626, abs=0.01)
-    assert folds[1] == pytest.approx(202.1282, abs=0.01)
-    parallel = parallel_outflow_folds(ch)
-    print("fine, Poiseuille outlet traction:", parallel)
-    assert parallel[0] == pytest.approx(201.834, abs=0.05)
-    assert parallel[1] == pytest.approx(202.316, abs=0.05)
+    folds = {}
+    for outlet in ("parallel", "traction-free"):
+        b = trace_branch(ch, make_parameters(re=201.0, c_lambda=1600.0, outlet=outlet), 201.0, 202.8, ds=0.3)
+        folds[outlet] = sorted(sp.param for sp in b.folds)
+        print(f"fine, {outlet} outlet:", folds[outlet])
+    assert folds["parallel"][0] == pytest.approx(201.834, abs=0.02)
+    assert folds["parallel"][1] == pytest.approx(202.316, abs=0.02)
+    assert folds["traction-free"][0] == pytest.approx(201.6626, abs=0.01)
+    assert folds["traction-free"][1] == pytest.approx(202.1282, abs=0.01)
+    experiment = parallel_outflow_folds(ch)
+    print("fine, traction-free outlet + Poiseuille outlet traction:", experiment)
+    assert experiment == pytest.approx(folds["parallel"], abs=1e-4)

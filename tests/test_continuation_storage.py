@@ -88,7 +88,11 @@ def test_save_load_round_trip_and_saved_after_every_point(tmp_path):
     assert_same_branch(branch, loaded)
     assert loaded.settings == branch.settings
     assert ContinuationParameters.from_dict(loaded.settings["parameters"]) == params(path)
-    assert len(branch.folds) == 2 and len(branch.special(name="p=0")) == 2
+    # both folds and every crossing of p = 0 within the 45 steps (how far 45 steps reach
+    # depends on the corrector's step control: 2 crossings with full Newton, 3 with chord)
+    crossings = branch.special(name="p=0")
+    assert len(branch.folds) == 2 and len(crossings) >= 2
+    assert all(abs(sp.param) < 1e-8 for sp in crossings)
     for fold in branch.folds:       # array data of special points survive the round trip
         x = [sp for sp in loaded.folds if sp.index == fold.index][0]
         np.testing.assert_array_equal(x.data["null_vector"], fold.data["null_vector"])

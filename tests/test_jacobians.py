@@ -15,13 +15,15 @@ from taylor import ratios, taylor_remainders
 BLOCKS = ("momentum", "continuity", "beam")
 
 
-@pytest.fixture(scope="module", params=["new", "old"])
+@pytest.fixture(scope="module", params=[("new", "parallel"), ("old", "parallel"),
+                                        ("new", "traction-free")], ids=lambda p: "-".join(p))
 def state(request, coarse, steady_state):
     """A steady state at Re = 100 (inflated wall), perturbed so that it is not steady:
-    random fluid fields, a smooth change of wall shape, nonzero time derivatives."""
-    law = request.param
+    random fluid fields, a smooth change of wall shape, nonzero time derivatives; both
+    laws and both outlets."""
+    law, outlet = request.param
     model = coarse.model
-    base = steady_state("coarse", 100.0, law=law)
+    base = steady_state("coarse", 100.0, law=law, outlet=outlet)
     par = base.par
     rng = np.random.default_rng(7)
     fluid = np.zeros(model.n)
@@ -44,7 +46,7 @@ def test_dR_dU(state):
         rows = model.row_blocks[name]
         _, rem = taylor_remainders(f, U, dU, J @ dU, eps0=1e-3, halvings=4, rows=rows)
         r = ratios(rem)
-        print(par.law, name, ["%.3e" % v for v in rem], ["%.3f" % v for v in r])
+        print(par.law, par.outlet, name, ["%.3e" % v for v in rem], ["%.3f" % v for v in r])
         assert all(3.8 < v < 4.2 for v in r), (name, rem, r)
 
 

@@ -1,8 +1,9 @@
-"""Rigid limit: the beam held flat.
+"""Rigid limit with the traction-free outlet: the beam held flat.  (The default parallel
+outlet is checked in tests/test_outlet.py: Poiseuille flow solves it exactly.)
 
 Exact Poiseuille flow u = (6y(1-y), 0), p = 12 (L + Ld - x)/Re lies in the Taylor-Hood
 space, so the discrete equations must hold for it to round-off.  One caveat, from the
-outlet condition of MODEL.md: the traction-free outlet of the symmetric-stress form asks
+"traction-free" outlet condition of MODEL.md: the symmetric-stress natural condition asks
 for zero shear stress, and Poiseuille flow has shear stress 6 (1 - 2y)/Re there.  So the
 exact statement is: the discrete residual at the Poiseuille state vanishes to round-off in
 every row except the outlet rows, where it equals (exactly) the discrete Poiseuille shear
@@ -44,7 +45,7 @@ def outlet_shear_load(ch, re):
 
 def test_poiseuille_satisfies_the_discrete_equations(coarse):
     model = coarse.model
-    par = ModelParameters(re=RE)
+    par = ModelParameters(re=RE, outlet="traction-free")
     U = model.poiseuille_state(RE)
     R = model.residual(U, par)
     rows = fluid_rows(model)
@@ -56,7 +57,7 @@ def test_poiseuille_satisfies_the_discrete_equations(coarse):
 def test_poiseuille_energy_budget(coarse):
     """P = D = 12 (Lu + L + Ld)/Re and F = 0 at the exact Poiseuille state, to round-off,
     in both the published and the consistent forms."""
-    par = ModelParameters(re=RE)
+    par = ModelParameters(re=RE, outlet="traction-free")
     e = coarse.energy(coarse.model.poiseuille_state(RE), par)
     exact = 12 * (5 + 5 + 30) / RE
     for key in ("P", "D", "P_reaction"):
@@ -67,7 +68,7 @@ def test_poiseuille_energy_budget(coarse):
 def rigid_solution(ch, re):
     """Steady flow with the beam held flat: the fluid rows with beam dofs fixed at zero."""
     model = ch.model
-    par = ModelParameters(re=re)
+    par = ModelParameters(re=re, outlet="traction-free")
     cols = np.arange(model.n_vel + model.nP)
 
     def full(x):

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from bifurc.crossings import CrossingMonitor
 from bifurc.stability import Spectrum, finish_stability, spectrum, stability_events, SpectrumCache
 from continuation import ContinuationParameters, continuation
 
@@ -73,11 +74,14 @@ def test_hopf_of_the_brusselator_located(backend):
     cache = SpectrumCache(pb, nev=4, band=(1.0, 3), backend=backend)
     prm = ContinuationParameters(ds=0.1, ds_max=0.2, p_max=pb.b_hopf + 0.3, max_steps=50,
                                  detect_folds=False, event_tolerance=1e-9, store_states="special")
-    branch = continuation(pb, pb.steady(b0), b0, prm, events=stability_events(cache, 1e-9))
+    monitor = CrossingMonitor(cache, (pb.steady(b0), b0), tol=1e-9)
+    branch = continuation(pb, pb.steady(b0), b0, prm, events=stability_events(cache, 1e-9),
+                          callback=monitor)
     finish_stability(cache, branch, ["steady"] * len(branch))
     hopf = [s for s in branch.special_points if s.kind == "hopf"]
     assert len(hopf) == 1
     h = hopf[0]
+    assert h.data["stability"] == "lost"
     print("Hopf", h.param, pb.b_hopf, h.data["omega"], pb.omega_hopf)
     assert abs(h.data["mu_real"]) < 1e-6
     assert h.param == pytest.approx(pb.b_hopf, abs=1e-6)
@@ -87,6 +91,54 @@ def test_hopf_of_the_brusselator_located(backend):
     phi = h.data["eigenvector_real"] + 1j * h.data["eigenvector_imag"]
     r = -pb.jacobian(h.state, h.param) @ phi - 1j * h.data["omega"] * (pb.mass(h.state, h.param) @ phi)
     assert np.linalg.norm(r) < 1e-6 * np.linalg.norm(phi)
+
+
+class CrossingPairs:
+    """u' = A(p) u with A = blockdiag((p - p_k) I + omega_k [[0, 1], [-1, 0]]): the pair
+    (p - p_k) +- i omega_k crosses the imaginary axis at p = p_k exactly, in either
+    direction (sign s_k), and several crossings may fall into one continuation step."""
+
+    def __init__(self, crossings, stable=20):
+        self.crossings = crossings            # [(p_k, omega_k, s_k)]
+        self.stable = -np.arange(1.0, stable + 1)     # spectators: real, stable, fixed
+        self.N = 2 * len(crossings) + stable
+
+    def _A(self, p):
+        blocks = [s * (p - pk) * np.eye(2) + w * np.array([[0.0, 1.0], [-1.0, 0.0]])
+                  for pk, w, s in self.crossings]
+        return sp.block_diag(blocks + [np.diag(self.stable)], format="csr")
+
+    def residual(self, u, p):
+        return -(self._A(p) @ u)
+
+    def jacobian(self, u, p):
+        return -self._A(p)
+
+    def dparam(self, u, p):
+        return -(sp.block_diag([s * np.eye(2) for _, _, s in self.crossings]
+                               + [np.zeros((len(self.stable),) * 2)]) @ u)
+
+    def mass(self, u, p):
+        return sp.identity(self.N, format="csr")
+
+
+def test_every_crossing_in_one_step_is_located():
+    """Two pairs gain and one pair loses stability within a single step: the unstable count
+    changes by 2 (4 - 2), and every crossing is located at its exact parameter."""
+    exact = [(1.00, 0.7, 1.0), (1.05, 1.3, 1.0), (1.12, 2.1, -1.0)]
+    pb = CrossingPairs(exact)
+    cache = SpectrumCache(pb, nev=4, band=(3.0, 4), backend="arpack")
+    monitor = CrossingMonitor(cache, (np.zeros(pb.N), 0.8), tol=1e-10)
+    prm = ContinuationParameters(method="natural", ds=0.5, ds_max=0.5, p_max=1.6, max_steps=10,
+                                 detect_folds=False)
+    branch = continuation(pb, np.zeros(pb.N), 0.8, prm, callback=monitor)
+    hopf = sorted((s for s in branch.special_points if s.kind == "hopf"), key=lambda s: s.param)
+    assert len(branch) == 3                      # 0.8 -> 1.3 -> 1.6: all three in the first step
+    assert [h.index for h in hopf] == [0, 0, 0]
+    for h, (pk, w, sgn) in zip(hopf, exact):
+        assert h.param == pytest.approx(pk, abs=1e-9)
+        assert h.data["omega"] == pytest.approx(w, rel=1e-9)
+        assert h.data["stability"] == ("lost" if sgn > 0 else "gained")
 
 
 class BratuWithMass:
@@ -137,7 +189,7 @@ def coarse_stability_branch(coarse, tmp_path_factory):
     from bifurc.branches import trace_branch
     from bifurc.params import make_parameters
     path = tmp_path_factory.mktemp("stab") / "s.npz"
-    # start on the upper branch below the tongue (201.68 - 202.15 on coarse), pass both folds; one real
+    # start on the upper branch below the tongue (201.85 - 202.32 on coarse), pass both folds; one real
     # target (0) suffices for the real eigenvalue that crosses there
     par = make_parameters(re=201.6, c_lambda=1600.0)
     branch = trace_branch(coarse, par, 201.6, 202.4, ds=0.5, out=str(path), store_states="all",
@@ -153,6 +205,9 @@ def test_channel_stability_along_the_branch(coarse_stability_branch):
     from bifurc.branches import branch_labels
     b = coarse_stability_branch
     labels = branch_labels(b)
+    from bifurc.branches import branch_summary
+    points = branch_summary(b)["points"]
+    assert all("unstable_count" in q and q["leading_eigenvalues"] for q in points)
     counts = b.observable("unstable_count")
     for lab, c in zip(labels, counts):
         assert c == (1 if lab == "intermediate" else 0), (lab, c)

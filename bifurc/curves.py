@@ -1,0 +1,279 @@
+"""Two-parameter curves of the channel in the (Re, c_lambda) plane: fold (limit-point)
+curves and neutral (Hopf) curves, on the generic wrappers of continuation.codim2.
+
+The curves' unknowns are (U, Re) (and omega for Hopf curves); c_lambda is the continuation
+parameter. Second derivatives come by complex step (the model's assembly extends to complex
+U and parameters, see bifurc.problem); the ALE mass B(U) enters the Hopf system through
+mass_derivative = d/dU (B(U) v), the model's Jacobian with Udot = v minus the steady one.
+"""
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+
+from continuation import ContinuationParameters, fold_curve, hopf_curve
+
+from .params import ParameterError, check_positive
+from .problem import ChannelProblem
+
+__all__ = ["ChannelTwoParameters", "fold_curve_of_channel", "neutral_curves", "curve_points",
+           "checkpoint_paths"]
+
+
+
+def fold_curve_weights(problem, fold_a, fold_b, c_lambda):
+    """(state_weight, re_weight) of a fold curve from the two folds of one Re trace.
+
+    Near the cusp the curve turns in c_lambda within a state change of about
+    X = |u_a - u_b|_W / 2 (W: the branch weights) while c_lambda has moved by about
+    c_lambda itself from the trace: weighting the state by (c_lambda / X)^2 makes that turn
+    about as wide as it is long, and Re by (c_lambda / (|Re_a - Re_b| / 2))^2 makes the Re
+    gap between the folds count as much. Measured on coarse (c_lambda 1600 -> cusp): with
+    the state unweighted and Re by 1e4 the steps collapsed to 1e-3 in c_lambda at the
+    cusp (10 corrector failures, 82 points)."""
+    w = problem.inner_weights()
+    d = fold_a.state - fold_b.state
+    x = 0.5 * float(np.sqrt(np.sum(w * d * d)))
+    dre = 0.5 * abs(fold_a.param - fold_b.param)
+    if not (x > 0 and dre > 0):
+        raise ParameterError("the two folds coincide: no fold curve weights")
+    return (c_lambda / x) ** 2, (c_lambda / dre) ** 2
+
+
+class ChannelTwoParameters:
+    """The channel with p = (Re, c_lambda) as a two-parameter problem (continuation.twoparam)."""
+
+    names = ("re", "c_lambda")
+
+    def __init__(self, channel, par, beam_weight=1e4):
+        self.channel, self.model, self.base = channel, channel.model, par
+        self.one = ChannelProblem(channel, par, energy=False, beam_weight=beam_weight)
+
+    def par(self, p):
+        return self.base.replace(re=p[0], c_lambda=p[1])
+
+    def residual(self, u, p):
+        return self.model.residual(u, self.par(p))
+
+    def jacobian(self, u, p):
+        return self.model.jacobian(u, self.par(p))
+
+    def dparam(self, u, p, i):
+        return self.model.dparam(u, self.par(p), self.names[i])
+
+    def mass(self, u, p):
+        return self.model.mass(u)
+
+    def mass_derivative(self, u, p, v):
+        par = self.par(p)
+        return self.model.jacobian(u, par, Udot=v) - self.model.jacobian(u, par)
+
+    def factorize(self, A):
+        return self.one.factorize(A)
+
+    def inner_weights(self):
+        return self.one.inner_weights()
+
+    def observables(self, u, p):
+        return self.channel.observables(u)
+
+
+def _curve_parameters(c_lo, c_hi, direction, ds, max_steps, re_bounds, save_path=None):
+    bounds = {"p1": re_bounds} if re_bounds is not None else {}
+    return ContinuationParameters(ds=ds, ds_min=1e-4, ds_max=50 * ds, direction=direction,
+                                  p_min=c_lo, p_max=c_hi, max_steps=max_steps, newton_tol=1e-9,
+                                  max_newton_iterations=8, observable_bounds=bounds,
+                                  save_path=save_path, store_states="special")
+
+
+def curve_points(branch, kind):
+    """JSON rows of a curve branch: re, c_lambda (and omega or the wall observables)."""
+    rows = []
+    for i, c in enumerate(branch.params):
+        row = {"re": branch.observables["p1"][i], "c_lambda": c}
+        for key in ("omega", "y_min", "p_mid"):
+            if key in branch.observables:
+                row[key] = branch.observables[key][i]
+        rows.append(row)
+    return {"kind": kind, "points": rows, "stop_reason": branch.stop_reason,
+            "statistics": dict(branch.statistics)}
+
+
+def _special_rows(branch, curve_index):
+    rows = []
+    for sp in branch.special_points:
+        row = {"kind": sp.kind, "name": sp.name, "c_lambda": sp.param,
+               "re": sp.observables.get("p1"), "curve": curve_index,
+               "converged": bool(sp.data.get("converged", False))}
+        if "omega" in sp.observables:
+            row["omega"] = sp.observables["omega"]
+        rows.append(row)
+    return rows
+
+
+def checkpoint_paths(stem):
+    """Files of a checkpointed curve run: the one-parameter trace and curve i (Branch npz)."""
+    return f"{stem}_trace.npz", (lambda i: f"{stem}_{i}.npz")
+
+
+def _finished(path):
+    from continuation import Branch
+    if path is None or not os.path.exists(path):
+        return None
+    branch = Branch.load(path)
+    return branch if not branch.stop_reason.startswith("interrupted") else False
+
+
+def _resume_point(path, n):
+    """(u, p1, p2, extra) of the last accepted point of a saved curve of n-dof states."""
+    from continuation import Branch
+    b = Branch.load(path)
+    x, p2 = np.asarray(b.resume["u"]), float(b.resume["p"])
+    return x[:n], float(x[n]), p2, x[n + 1:]
+
+
+def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=195.0,
+                          re_stop=215.0, ds=20.0, max_steps=400, callback=None, log=None,
+                          trace_ds=0.5, checkpoint=None):
+    """Fold curves from c_lambda_start towards c_lambda_stop.
+
+    Traces the steady branch in Re (re_start -> re_stop, both folds inside) at c_lambda =
+    c_lambda_start with bifurc.branches.trace_branch, then continues the first fold in (Re,
+    c_lambda); a curve that passes the cusp comes back along the other fold and stops at
+    c_lambda_start, otherwise the second fold is continued as well. ds: first arclength
+    step (about c_lambda units). Returns a dict: folds (Re of the one-parameter folds),
+    curves (Branch list), special_points, lu and timing per accepted point.
+    checkpoint: a path stem; the trace and every curve are saved after each point to
+    checkpoint_paths(stem), and files already there are continued (a killed run called
+    again with the same arguments and stem loses nothing).
+    """
+    from .branches import trace_branch
+    for name, value in (("c_lambda_start", c_lambda_start), ("c_lambda_stop", c_lambda_stop)):
+        check_positive(name, value)
+    if c_lambda_start == c_lambda_stop:
+        raise ParameterError("c_lambda_stop must differ from c_lambda_start")
+    t0 = time.perf_counter()
+    trace_path, curve_path = checkpoint_paths(checkpoint) if checkpoint else (None, lambda i: None)
+    if trace_path is not None and os.path.exists(trace_path):
+        trace = trace_branch(channel, None, None, None, resume=trace_path, log=log)
+    else:
+        trace = trace_branch(channel, par.replace(c_lambda=float(c_lambda_start)), re_start,
+                             re_stop, ds=trace_ds, log=log, out=trace_path)
+    folds = [sp for sp in trace.folds if sp.state is not None and sp.data.get("converged")]
+    if len(folds) < 2:
+        raise ParameterError(f"the Re trace {re_start:g} -> {re_stop:g} at c_lambda = "
+                             f"{c_lambda_start:g} found {len(folds)} refined folds, need 2")
+    problem = ChannelTwoParameters(channel, par.replace(c_lambda=float(c_lambda_start)))
+    lo, hi = sorted((float(c_lambda_start), float(c_lambda_stop)))
+    direction = 1 if c_lambda_stop > c_lambda_start else -1
+    # the far end of the curve must be able to stop on c_lambda_start: bound just outside it
+    lo_bound, hi_bound = (lo - 1e-9, hi) if direction > 0 else (lo, hi + 1e-9)
+    state_weight, re_weight = fold_curve_weights(problem, folds[0], folds[1], float(c_lambda_start))
+    curves, remaining = [], list(folds)
+    t_curves = time.perf_counter()
+    while remaining:
+        fold = remaining.pop(0)
+        path = curve_path(len(curves))
+        done = _finished(path)
+        if done:
+            branch = done
+        elif done is False:                  # an interrupted curve goes on from its file
+            u, re, c, _ = _resume_point(path, fold.state.size)
+            branch, _ = fold_curve(problem, u, re, c, None, p1_weight=re_weight,
+                                   state_weight=state_weight, spectrum=False,
+                                   callback=callback, resume=path)
+        else:
+            prm = _curve_parameters(lo_bound, hi_bound, direction, ds, max_steps, None, path)
+            branch, _ = fold_curve(problem, fold.state, fold.param, float(c_lambda_start), prm,
+                                   null_vector=fold.data.get("null_vector"),
+                                   adjoint_vector=fold.data.get("adjoint_vector"),
+                                   p1_weight=re_weight, state_weight=state_weight,
+                                   spectrum=False, callback=callback)
+        curves.append(branch)
+        end_re = branch.observables["p1"][-1]
+        back = abs(branch.params[-1] - c_lambda_start) < 1e-6 and len(branch) > 2
+        # the curve came back to c_lambda_start on another fold: that one is traced too
+        remaining = [f for f in remaining if not (back and abs(f.param - end_re) < 1e-3)]
+    elapsed = time.perf_counter() - t_curves
+    points = sum(b.statistics["accepted_steps"] for b in curves)
+    lus = sum(b.statistics["lu_factorizations"] for b in curves)
+    specials = [row for i, b in enumerate(curves) for row in _special_rows(b, i)]
+    # where the curves cross c_lambda_start: they must pass through the trace's folds
+    crossings = [b.observables["p1"][i] for b in curves for i, c in enumerate(b.params)
+                 if abs(c - c_lambda_start) <= 1e-6 * max(1.0, abs(c_lambda_start))]
+    fold_check = [{"re": f.param, "curve_re": min(crossings, key=lambda r: abs(r - f.param)),
+                   "difference": min(abs(r - f.param) for r in crossings)}
+                  for f in folds] if crossings else []
+    return {"folds": [f.param for f in folds], "trace": trace, "curves": curves,
+            "weights": {"state": state_weight, "re": re_weight}, "fold_check": fold_check,
+            "special_points": specials, "accepted_points": points, "lu": lus,
+            "lu_per_point": lus / max(points, 1), "seconds_per_point": elapsed / max(points, 1),
+            "seconds": time.perf_counter() - t0}
+
+
+def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
+                   c_lambda_range=(10.0, 4000.0), re_max=1000.0, ds=5.0, max_steps=300,
+                   stability=None, callback=None, log=None, trace_ds=1.0, u0=None,
+                   checkpoint=None):
+    """Hopf points on the `label` branch at c_lambda (a stability trace re_start -> re_stop
+    from the steady state on that branch, bifurc.crossings), each continued in (Re,
+    c_lambda) both ways across c_lambda_range while Re stays in (0, re_max]. Returns a dict:
+    hopf (the one-parameter points), curves (Branch list), special_points, lu and timing
+    per accepted point. u0: the steady state at (re_start, c_lambda) on that branch if known
+    (else found by bifurc.branches.steady_on_branch). checkpoint: a path stem as for
+    fold_curve_of_channel (a trace killed before its end is traced again; curves go on)."""
+    from continuation import continuation
+    from .branches import continuation_parameters, steady_on_branch
+    from .crossings import CrossingMonitor
+    from .stability import SpectrumCache, finish_stability, stability_events
+    lo, hi = (float(x) for x in c_lambda_range)
+    if not lo <= c_lambda <= hi or not lo < hi:
+        raise ParameterError(f"c_lambda_range must be LO < HI around c_lambda = {c_lambda:g}, "
+                             f"got {c_lambda_range}")
+    t0 = time.perf_counter()
+    base = par.replace(c_lambda=float(c_lambda), re=float(re_start))
+    trace_path, curve_path = checkpoint_paths(checkpoint) if checkpoint else (None, lambda i: None)
+    trace = _finished(trace_path)
+    if not trace:
+        u0 = steady_on_branch(channel, base, label, log=log) if u0 is None else np.asarray(u0, float)
+        one = ChannelProblem(channel, base, energy=False)
+        one.spectrum = SpectrumCache(one, **(stability or {"nev": 6, "band": (1.5, 3), "backend": "slepc"}))
+        monitor = CrossingMonitor(one.spectrum, (u0, float(re_start)))
+        prm = continuation_parameters(re_start, re_stop, ds=trace_ds)
+        trace = continuation(one, u0, float(re_start), prm, events=stability_events(one.spectrum),
+                             callback=monitor)
+        finish_stability(one.spectrum, trace, [label] * len(trace))
+        if trace_path is not None:       # saved only when complete, with its Hopf points
+            trace.save(trace_path)
+    hopfs = [sp for sp in trace.special_points if sp.kind == "hopf" and sp.state is not None]
+    problem = ChannelTwoParameters(channel, base)
+    curves, t_curves = [], time.perf_counter()
+    for h in hopfs:
+        for direction in (-1, 1):
+            if (direction < 0 and c_lambda <= lo) or (direction > 0 and c_lambda >= hi):
+                continue
+            path = curve_path(len(curves))
+            done = _finished(path)
+            weights = dict(p1_weight=1.0, omega_weight=1e4, state_weight=1e4, spectrum=False,
+                           callback=callback)
+            if done:
+                branch = done
+            elif done is False:              # an interrupted curve goes on from its file
+                u, re, c, extra = _resume_point(path, h.state.size)
+                branch, _ = hopf_curve(problem, u, re, c, float(extra[0]), None, resume=path,
+                                       **weights)
+            else:
+                prm = _curve_parameters(lo, hi, direction, ds, max_steps, (1e-3, re_max), path)
+                branch, _ = hopf_curve(problem, h.state, h.param, float(c_lambda),
+                                       abs(h.data["omega"]), prm, **weights)
+            curves.append(branch)
+    elapsed = time.perf_counter() - t_curves
+    points = sum(b.statistics["accepted_steps"] for b in curves)
+    lus = sum(b.statistics["lu_factorizations"] for b in curves)
+    return {"hopf": [(h.param, abs(h.data["omega"])) for h in hopfs], "trace": trace,
+            "curves": curves,
+            "special_points": [row for i, b in enumerate(curves) for row in _special_rows(b, i)],
+            "accepted_points": points, "lu": lus, "lu_per_point": lus / max(points, 1),
+            "seconds_per_point": elapsed / max(points, 1), "seconds": time.perf_counter() - t0}

@@ -1,0 +1,206 @@
+"""Codimension-2 points as events on fold and Hopf curves, and the curve drivers.
+
+Test functions (zeros located by the engine's regula falsi on arclength, each trial point
+corrected back onto the curve):
+
+  on a fold curve (FoldCurveProblem, unit null vectors v, w oriented along the borders)
+    cusp        a = w^T J_u[v] v / 2, the fold's quadratic coefficient
+    bt          w^T B v: the zero eigenvalue becomes double (Bogdanov-Takens)
+    zero_hopf   sign(prod (l_i + l_j)) * min |l_i + l_j| over pairs of the eigenvalues of
+                (J, B) other than the zero one: vanishes where a pair +-i omega crosses
+                (a real pair +-k gives a neutral saddle; located points are classified)
+  on a Hopf curve (HopfCurveProblem)
+    bt          omega (the frequency vanishes where the curve ends on a fold curve)
+    zero_hopf   sign(prod l_i) * min |l_i| over the eigenvalues other than +-i omega: a real
+                eigenvalue through 0
+  on both
+    turning_p1, turning_p2   the p1 and p2 components of the curve's tangent
+
+The zero-Hopf tests need eigenvalues: `spectrum(J, B) -> array` (any subset containing
+those near the imaginary axis, consistent from point to point); the default is a dense
+generalized eigensolve, used for n <= DENSE_SPECTRUM_MAX only (larger problems get no
+zero-Hopf test unless a spectrum is given); spectrum=False switches the test off.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as la
+import scipy.sparse as sp
+
+from .engine import continuation
+from .events import Event
+from .foldcurve import FoldCurveProblem
+from .hopfcurve import HopfCurveProblem
+from .parameters import ContinuationParameters
+
+__all__ = ["fold_curve", "hopf_curve", "fold_curve_events", "hopf_curve_events",
+           "dense_spectrum", "DENSE_SPECTRUM_MAX"]
+
+DENSE_SPECTRUM_MAX = 400
+_INFINITE = 1e12          # |eigenvalue| above this: an infinite eigenvalue of a singular B
+
+
+def dense_spectrum(J, B=None):
+    """All finite eigenvalues of J v = l B v (dense; small problems only)."""
+    Jd = J.toarray() if sp.issparse(J) else np.asarray(J)
+    if B is None:
+        return la.eigvals(Jd)
+    Bd = B.toarray() if sp.issparse(B) else np.asarray(B)
+    alpha, beta = la.eigvals(Jd, Bd, homogeneous_eigvals=True)
+    finite = np.abs(beta) > np.abs(alpha) / _INFINITE
+    return alpha[finite] / beta[finite]
+
+
+def _signed_min(values):
+    """sign(prod values) * min |values| for a conjugation-closed set: continuous, zero
+    exactly where a value is."""
+    values = np.asarray(values, dtype=complex)
+    if values.size == 0:
+        return 1.0
+    magnitudes = np.abs(values)
+    if np.min(magnitudes) == 0.0:
+        return 0.0
+    sign = np.real(np.prod(values / magnitudes))
+    return float(np.sign(sign) * np.min(magnitudes))
+
+
+def _pair_sums(eigenvalues):
+    i, j = np.triu_indices(eigenvalues.size, k=1)
+    return eigenvalues[i] + eigenvalues[j]
+
+
+def fold_zero_hopf_test(eigenvalues):
+    """Test function of a fold curve: pairs summing to zero, the zero eigenvalue excluded."""
+    rest = np.delete(eigenvalues, np.argmin(np.abs(eigenvalues)))
+    return _signed_min(_pair_sums(rest))
+
+
+def hopf_zero_hopf_test(eigenvalues, omega):
+    """Test function of a Hopf curve: a real eigenvalue through 0, +-i omega excluded."""
+    rest = np.delete(eigenvalues, np.argmin(np.abs(eigenvalues - 1j * omega)))
+    rest = np.delete(rest, np.argmin(np.abs(rest + 1j * omega)))
+    return _signed_min(rest)
+
+
+def _event(kind, name, g, tolerance=None):
+    event = Event(name, g, tolerance)
+    event.kind = kind
+    return event
+
+
+def _spectrum_for(curve, spectrum):
+    if spectrum is False:
+        return None
+    if spectrum is not None:
+        return spectrum
+    return dense_spectrum if curve.n <= DENSE_SPECTRUM_MAX else None
+
+
+def fold_curve_events(curve: FoldCurveProblem, spectrum=None, tolerance=None):
+    """cusp, bt (if the problem has a mass), zero_hopf (if a spectrum is available) and the
+    turning points of a fold curve."""
+    n = curve.n
+    events = [_event("cusp", "cusp", lambda x, p2, t: curve.quadratic_coefficient(x, p2), tolerance)]
+    if curve.base.has_mass:
+        events.append(_event("bt", "bt", lambda x, p2, t: curve.jordan_coefficient(x, p2), tolerance))
+    spectrum = _spectrum_for(curve, spectrum)
+    if spectrum is not None:
+        events.append(_event("zero_hopf", "zero_hopf", lambda x, p2, t: fold_zero_hopf_test(
+            np.asarray(spectrum(*curve.matrices(x, p2)))), tolerance))
+    events += [_event("turning_point", "turning_p1", lambda x, p2, t: t.u[n], tolerance),
+               _event("turning_point", "turning_p2", lambda x, p2, t: t.p, tolerance)]
+    return events
+
+
+def hopf_curve_events(curve: HopfCurveProblem, spectrum=None, tolerance=None):
+    """bt (omega -> 0), zero_hopf (if a spectrum is available) and the turning points of a
+    Hopf curve."""
+    n = curve.n
+    events = [_event("bt", "bt", lambda x, p2, t: x[n + 1], tolerance)]
+    spectrum = _spectrum_for(curve, spectrum)
+    if spectrum is not None:
+        events.append(_event("zero_hopf", "zero_hopf", lambda x, p2, t: hopf_zero_hopf_test(
+            np.asarray(spectrum(*curve.matrices(x, p2))), x[n + 1]), tolerance))
+    events += [_event("turning_point", "turning_p1", lambda x, p2, t: t.u[n], tolerance),
+               _event("turning_point", "turning_p2", lambda x, p2, t: t.p, tolerance)]
+    return events
+
+
+def _run(curve, x0, p2, params, events, callback, metadata, resume=None):
+    if resume is None or params is not None:
+        params = (params or ContinuationParameters()).replace(detect_folds=False)
+    start = curve.lu_count
+
+    def on_point(branch):
+        # new borders from the accepted point: keeps M well conditioned along the curve
+        curve.update_borders(branch.resume["u"], branch.resume["p"])
+        if callback is not None:
+            callback(branch)
+    if resume is not None:          # a saved curve (x0, p2: its last point) goes on
+        branch = continuation(curve, params=params, events=events, resume=resume,
+                              callback=on_point)
+        params = ContinuationParameters.from_dict(branch.settings["parameters"])
+        before = branch.statistics.get("lu_factorizations", 0)
+    else:
+        branch = continuation(curve, x0, p2, params, events, callback=on_point, metadata=metadata)
+        before = 0
+    branch.statistics["lu_factorizations"] = before + curve.lu_count - start
+    for special in branch.special_points:
+        special.observables.setdefault("p2", special.param)
+    if params.save_path:
+        branch.save(params.save_path)
+    return branch
+
+
+def fold_curve(problem, u, p1, p2, params=None, null_vector=None, adjoint_vector=None,
+               p1_weight=1.0, state_weight=1.0, events=None, spectrum=None, callback=None,
+               metadata=None, resume=None):
+    """Continue the fold through (u, p1) at p2 (a fold in p1) in (p1, p2).
+
+    params: ContinuationParameters for p2 (ds, bounds p_min/p_max on p2, max_steps; bounds
+    on p1 via observable_bounds={"p1": (lo, hi)}); detect_folds is switched off (turning
+    points are events). p1_weight, state_weight: arclength weights (FoldCurveProblem). events: None for fold_curve_events. Returns (branch, curve): the
+    Branch has p = p2 and observables p1, g (plus the problem's); special points of kind
+    cusp, bt, zero_hopf/neutral_saddle, turning_point; statistics["lu_factorizations"].
+    resume: path of a curve saved by an earlier run (u, p1, p2 then its last point).
+    """
+    curve = FoldCurveProblem(problem, u, p1, p2, null_vector, adjoint_vector, p1_weight,
+                             state_weight)
+    events = fold_curve_events(curve, spectrum) if events is None else list(events)
+    branch = _run(curve, curve.x0(u, p1), p2, params, events, callback, metadata, resume)
+    _classify(branch, curve, spectrum, fold=True)
+    return branch, curve
+
+
+def hopf_curve(problem, u, p1, p2, omega, params=None, eigenvector=None,
+               adjoint_eigenvector=None, p1_weight=1.0, omega_weight=1.0, state_weight=1.0,
+               events=None, spectrum=None, callback=None, metadata=None, resume=None):
+    """Continue the Hopf point (u, p1, omega) at p2 in (p1, p2); see fold_curve. The Branch
+    has observables p1 and omega; special points bt, zero_hopf, turning_point."""
+    curve = HopfCurveProblem(problem, u, p1, p2, omega, eigenvector, adjoint_eigenvector,
+                             p1_weight, omega_weight, state_weight)
+    events = hopf_curve_events(curve, spectrum) if events is None else list(events)
+    branch = _run(curve, curve.x0(u, p1, omega), p2, params, events, callback, metadata, resume)
+    _classify(branch, curve, spectrum, fold=False)
+    return branch, curve
+
+
+def _classify(branch, curve, spectrum, fold):
+    """Zero-Hopf points on a fold curve: a vanishing sum of a real pair is a neutral saddle;
+    store the frequency of a genuine one."""
+    spectrum = _spectrum_for(curve, spectrum)
+    for special in branch.special_points:
+        if special.kind != "zero_hopf" or special.state is None or spectrum is None:
+            continue
+        eigenvalues = np.asarray(spectrum(*curve.matrices(special.state, special.param)))
+        if fold:
+            rest = np.delete(eigenvalues, np.argmin(np.abs(eigenvalues)))
+            sums = _pair_sums(rest)
+            i, j = np.triu_indices(rest.size, k=1)
+            k = int(np.argmin(np.abs(sums)))
+            pair = rest[[i[k], j[k]]]
+            if np.min(np.abs(pair.imag)) <= 1e-8 * max(1.0, np.max(np.abs(pair))):
+                special.kind = special.name = "neutral_saddle"
+            else:
+                special.data["omega"] = float(np.max(np.abs(pair.imag)))
+        special.data["eigenvalues_near_axis"] = eigenvalues[np.argsort(np.abs(eigenvalues.real))][:6]

@@ -1,0 +1,321 @@
+"""Cycles from a Hopf point and families of cycles in a parameter (generic; see solvers/orbits.py).
+
+Start at a Hopf point (u_H, p_H, omega, phi: B phi i omega = -J phi, the linearisation's
+solution u_H + A Re(phi e^{i omega t})): guess U0 = u_H + A Re(phi), T = 2 pi / omega, and solve
+the periodic problem with p free and the amplitude fixed, <U0 - u_H, e> = A (e = Re phi / |Re phi|^2),
+phase <U0 - u_H, Im phi> = 0.  The cycle then tells its own side: two amplitudes give the law
+p - p_0 = a A^2 (p_0 = the discrete map's Hopf value, p_H + O(h^2)); the radial multiplier
+(the nontrivial real one nearest 1) inside the unit circle means the cycle attracts within the
+centre manifold: supercritical; outside: subcritical.  (A ~ sqrt(|p - p_H| / |a|) then gives
+the amplitude for a target p.)
+
+Family: pseudo-arclength on x = (U0, T, p), inner product <a, b> = w_U a_U.b_U + a_T b_T + a_p b_p
+(w_U = 1/n by default), each corrector a free-p solve_orbit whose extra row is the arclength
+condition; the tangent from one GMRES on the bordered Jacobian.  Events between accepted
+points: fold of cycles (the tangent's p component changes sign), period doubling (the number
+of real multipliers below -1 changes), Neimark-Sacker (the number of complex multipliers
+outside the unit circle changes), period growth (T above T_max, e.g. approach to a homoclinic
+orbit; fit_log_period fits T = -a log|p - p_c| + b).  locate_crossing refines a multiplier
+crossing by regula falsi on fixed-p orbits.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.optimize as so
+import scipy.sparse.linalg as spla
+
+from .orbits import Orbit, OrbitError, Trajectory, solve_orbit
+
+__all__ = ["HopfPoint", "HopfStart", "cycle_from_hopf", "OrbitFamily", "continue_orbits",
+           "locate_crossing", "fit_log_period", "crossing_value"]
+
+
+@dataclass
+class HopfPoint:
+    u: np.ndarray          # equilibrium at the Hopf point
+    p: float               # parameter value
+    omega: float           # imaginary part of the critical eigenvalue (> 0)
+    phi: np.ndarray        # complex eigenvector: -J phi = i omega B phi
+
+
+def _normalised(phi):
+    """phi e^{i theta} with Re phi orthogonal to Im phi and |Re phi| >= |Im phi|, |phi| = 1."""
+    phi = np.asarray(phi, dtype=complex)
+    a, b, c = phi.real @ phi.real, phi.imag @ phi.imag, phi.real @ phi.imag
+    phi = phi * np.exp(0.5j * np.arctan2(-2 * c, a - b))
+    return phi / np.linalg.norm(phi)
+
+
+@dataclass
+class HopfStart:
+    orbit: Orbit                   # the cycle at amplitude A
+    amplitudes: tuple              # (A, A/2)
+    parameters: tuple              # p at those amplitudes
+    law: float                     # a in p - p_0 = a A^2
+    hopf_estimate: float           # p_0 (discrete map's Hopf value)
+    radial_multiplier: float
+    criticality: str               # "supercritical" | "subcritical"
+
+    def amplitude_at(self, p):
+        """A = sqrt((p - p_0) / a): the start amplitude for a cycle at p (on the cycles' side)."""
+        ratio = (p - self.hopf_estimate) / self.law
+        if not ratio > 0:
+            raise ValueError(f"p = {p} is on the side of the Hopf point without small cycles "
+                             f"(p_0 = {self.hopf_estimate}, law a = {self.law})")
+        return float(np.sqrt(ratio))
+
+
+def cycle_from_hopf(problem, hopf: HopfPoint, N, amplitude, **options) -> HopfStart:
+    """Cycles at amplitudes A and A/2 from a Hopf point; options go to solve_orbit.
+    amplitude A: of the guess u_H + A Re(phi) (phi normalised to |phi| = 1, Re phi _|_ Im phi)."""
+    if not amplitude > 0:
+        raise ValueError(f"amplitude must be > 0, got {amplitude!r}")
+    if not hopf.omega > 0:
+        raise ValueError(f"hopf.omega must be > 0, got {hopf.omega!r}")
+    phi = _normalised(hopf.phi)
+    u = np.asarray(hopf.u, dtype=float)
+    e = phi.real / (phi.real @ phi.real)
+    orbits = []
+    for A in (amplitude, amplitude / 2):
+        guess = orbits[-1] if orbits else None
+        U0 = u + A * phi.real if guess is None else u + (guess.U0 - u) / 2
+        T = 2 * np.pi / hopf.omega if guess is None else guess.T
+        p = hopf.p if guess is None else guess.p
+        orbits.append(solve_orbit(problem, U0, T, p, N, phase=(u, -phi.imag),
+                                  constraint=(e, 0.0, 0.0, A + e @ u), **options))
+    (o1, o2), A = orbits, amplitude
+    law = (o1.p - o2.p) / (A ** 2 - (A / 2) ** 2)
+    m = o2.nontrivial_multipliers()
+    real = m[np.abs(m.imag) <= 1e-8 * np.maximum(1, np.abs(m))].real
+    if real.size == 0:
+        raise OrbitError("no real nontrivial multiplier near 1 (is this a Hopf point?)")
+    radial = float(real[np.argmin(np.abs(real - 1))])
+    return HopfStart(o1, (A, A / 2), (o1.p, o2.p), law, o1.p - law * A ** 2, radial,
+                     "supercritical" if radial < 1 else "subcritical")
+
+
+def _counts(mu, trivial_index):
+    mu = np.delete(mu, trivial_index)
+    real = np.abs(mu.imag) <= 1e-7 * np.maximum(1, np.abs(mu))
+    return int(np.sum(real & (mu.real < -1))), int(np.sum(~real & (np.abs(mu) > 1)))
+
+
+def crossing_value(mu, kind):
+    """|mu| - 1 of the multiplier that matters for `kind` ('period_doubling': the real negative
+    one nearest -1; 'neimark_sacker': the complex one nearest the unit circle); None if absent."""
+    real = np.abs(mu.imag) <= 1e-7 * np.maximum(1, np.abs(mu))
+    pick = (real & (mu.real < 0)) if kind == "period_doubling" else (~real)
+    if not np.any(pick):
+        return None
+    d = np.abs(mu[pick]) - 1
+    return float(d[np.argmin(np.abs(d))])
+
+
+@dataclass
+class FamilyPoint:
+    p: float
+    T: float
+    U0: np.ndarray
+    multipliers: np.ndarray
+    amplitude: float               # max over components of (max - min) over the orbit
+    stable: bool
+    s: float                       # arclength
+
+
+@dataclass
+class OrbitFamily:
+    points: list = field(default_factory=list)
+    special: list = field(default_factory=list)    # dicts: kind, p, T, s, between (i, i+1)
+    orbits: list = field(default_factory=list)     # the converged Orbit objects (keep_orbits)
+    stop_reason: str = ""
+    stats: dict = field(default_factory=dict)
+
+    def array(self, name):
+        return np.array([getattr(q, name) for q in self.points])
+
+
+def _tangent(traj: Trajectory, v, row, wU, gmres_rtol):
+    """t with J t = 0 (J the (n+1) x (n+2) Jacobian of map and phase rows), <row, t> = 1."""
+    n = traj.states.shape[1]
+    m = n + 2
+
+    def matvec(x):
+        dU, dT, dp = x[:n], x[n], x[n + 1]
+        return np.concatenate([traj.tangent(dU, dT, dp) - dU, [v @ dU], [row @ x]])
+    rhs = np.zeros(m)
+    rhs[-1] = 1.0
+    op = spla.LinearOperator((m, m), matvec=matvec, dtype=float)
+    t, info = spla.gmres(op, rhs, rtol=gmres_rtol, atol=0.0, restart=min(m, 200), maxiter=20)
+    residual = np.linalg.norm(op.matvec(t) - rhs)
+    if info != 0 and residual > 1e-6:        # the tangent only predicts: 1e-6 is plenty
+        raise OrbitError(f"tangent GMRES did not converge (info {info}, residual {residual:.1e})")
+    return t / np.sqrt(wU * t[:n] @ t[:n] + t[n] ** 2 + t[n + 1] ** 2)
+
+
+def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_max=0.5, max_steps=200,
+                    direction=1, T_max=None, weight_U=None, tol=1e-9, gmres_rtol=1e-10,
+                    n_multipliers=6, keep_orbits=False, fold_tol=1e-8, callback=None, **options) -> OrbitFamily:
+    """Pseudo-arclength continuation of a cycle family from `orbit` (p a float) until a step
+    reaches or crosses p = p_end (possibly after folds), or another stop (T_max, max_steps, ds_min).
+
+    ds, ds_min, ds_max: arclength step (weighted norm, module notes); halved on failure, x1.5
+      after an easy step.  direction: +1/-1, the sign of dp of the first step.
+    T_max: stop when the period exceeds it (period growth).  max_steps: accepted points.
+    weight_U: w_U (default 1/n).  tol, gmres_rtol and options (N is orbit.N): as solve_orbit.
+    Special points (family.special, dicts with kind, p, T, orbit): folds refined by a secant on
+    the tangent's p component (to |t_p| <= fold_tol), period doubling and Neimark-Sacker by
+    locate_crossing; if a refinement fails the point is interpolated and orbit is None.
+    """
+    if direction not in (1, -1):
+        raise ValueError(f"direction must be +1 or -1, got {direction!r}")
+    if not 0 < ds_min <= ds <= ds_max:
+        raise ValueError(f"need 0 < ds_min <= ds <= ds_max, got {ds_min}, {ds}, {ds_max}")
+    N, n = orbit.N, orbit.U0.size
+    wU = 1.0 / n if weight_U is None else float(weight_U)
+    W = np.concatenate([np.full(n, wU), [1.0, 1.0]])
+    opts = dict(tol=tol, gmres_rtol=gmres_rtol, n_multipliers=n_multipliers, **options)
+    opts.setdefault("stats", orbit.stats)
+    traj = orbit.trajectory if orbit.trajectory.dRdp else Trajectory(
+        problem, orbit.U0, orbit.T, orbit.p, N, with_parameter=True, stats=opts["stats"],
+        **{k: v for k, v in options.items() if k in ("start_levels", "step_tol", "dense_limit", "factorize")})
+    x = np.concatenate([orbit.U0, [orbit.T, orbit.p]])
+    v = traj.udot_end / np.linalg.norm(traj.udot_end)
+    first = np.zeros(n + 2)
+    first[-1] = float(direction)
+    t = _tangent(traj, v, first, wU, gmres_rtol)
+    family, s = OrbitFamily(), 0.0
+    cur = orbit if orbit.multipliers is not None else solve_orbit(problem, orbit.U0, orbit.T, orbit.p, N, **opts)
+
+    def add(o, tp):
+        amp = float(np.max(np.ptp(o.states, axis=0)))
+        family.points.append(FamilyPoint(float(o.p), o.T, o.U0.copy(), o.multipliers, amp, o.stable(), s))
+        family.orbits.append(o if keep_orbits else None)
+        return (tp, _counts(o.multipliers, int(np.argmin(np.abs(o.multipliers - 1)))))
+    last = add(cur, t[-1])
+
+    def step(x, t, v, sigma):
+        """The orbit at arclength sigma from (x, t) and its tangent (oriented along t)."""
+        x_pred = x + sigma * t
+        o = solve_orbit(problem, x_pred[:n], x_pred[n], x_pred[n + 1], N, phase=(x[:n], v),
+                        constraint=(W[:n] * t[:n], t[n], t[n + 1], float((W * t) @ x) + sigma), **opts)
+        if np.max(np.abs(o.trajectory.udots)) < 1e-6 * np.max(np.abs(cur.trajectory.udots)):
+            raise OrbitError("collapsed onto an equilibrium (any T is a period there)")
+        ud = o.trajectory.udot_end
+        return o, _tangent(o.trajectory, ud / np.linalg.norm(ud), W * t, wU, gmres_rtol)
+
+    def refine_fold(x, t, v, tp_a, tp_b, sigma_b):
+        """Secant on the tangent's p component over the arclength from the last point."""
+        sa, sb, ga, gb, best = 0.0, sigma_b, tp_a, tp_b, None
+        for _ in range(12):
+            sigma = sb - gb * (sb - sa) / (gb - ga)
+            o, tn = step(x, t, v, sigma)
+            best = (o, sigma)
+            if abs(tn[-1]) <= fold_tol:
+                break
+            sa, ga, sb, gb = sb, gb, sigma, tn[-1]
+        return best
+
+    while True:
+        if len(family.points) > max_steps:
+            family.stop_reason = "max_steps"
+            break
+        try:
+            new, t_new = step(x, t, v, ds)
+        except (OrbitError, np.linalg.LinAlgError):
+            ds /= 2
+            if ds < ds_min:
+                family.stop_reason = "ds_min"
+                break
+            continue
+        s += ds
+        x_new = np.concatenate([new.U0, [new.T, new.p]])
+        this = add(new, t_new[-1])
+        i = len(family.points) - 2
+        a, b = family.points[i], family.points[i + 1]
+        if np.sign(last[0]) != np.sign(this[0]):
+            try:
+                o, sigma = refine_fold(x, t, v, last[0], this[0], ds)
+                family.special.append(dict(kind="fold", p=float(o.p), T=o.T, s=a.s + sigma,
+                                           between=(i, i + 1), orbit=o, multipliers=o.multipliers))
+            except (OrbitError, np.linalg.LinAlgError):
+                f = last[0] / (last[0] - this[0])           # unrefined: interpolated
+                family.special.append(dict(kind="fold", p=a.p + f * (b.p - a.p), T=a.T + f * (b.T - a.T),
+                                           s=a.s + f * ds, between=(i, i + 1), orbit=None))
+        for kind, j in (("period_doubling", 0), ("neimark_sacker", 1)):
+            if last[1][j] != this[1][j]:
+                point = dict(kind=kind, between=(i, i + 1), orbit=None)
+                try:
+                    p_x, o = locate_crossing(problem, cur, new, kind, **opts)
+                    point.update(p=float(p_x), T=o.T, orbit=o, multipliers=o.multipliers)
+                except (OrbitError, ValueError, np.linalg.LinAlgError):
+                    ga, gb = crossing_value(a.multipliers, kind), crossing_value(b.multipliers, kind)
+                    f = ga / (ga - gb) if ga is not None and gb is not None and ga != gb else 0.5
+                    point.update(p=a.p + f * (b.p - a.p), T=a.T + f * (b.T - a.T))
+                family.special.append(point)
+        if callback:
+            callback(family.points[-1])
+        cur = new
+        x, t, v, last = x_new, t_new, new.trajectory.udot_end / np.linalg.norm(new.trajectory.udot_end), this
+        if new.iterations <= 3:
+            ds = min(1.5 * ds, ds_max)
+        if (a.p - p_end) * (b.p - p_end) <= 0:           # the last step reached or crossed p_end
+            family.stop_reason = "p_end"
+            break
+        if T_max is not None and new.T > T_max:
+            family.special.append(dict(kind="period_growth", p=new.p, T=new.T, s=s, between=(i + 1, i + 1)))
+            family.stop_reason = "T_max"
+            break
+    family.stats = vars(opts["stats"]).copy()
+    return family
+
+
+def locate_crossing(problem, orbit_a: Orbit, orbit_b: Orbit, kind, crossing_tol=1e-10, max_iterations=30,
+                    **options):
+    """Parameter where `kind`'s multiplier crosses the unit circle (crossing_value = 0), by
+    Illinois regula falsi between two fixed-p orbits that bracket it, to |crossing_value| <=
+    crossing_tol; options go to solve_orbit.  Returns (p, orbit)."""
+    if kind not in ("period_doubling", "neimark_sacker"):
+        raise ValueError(f"kind must be 'period_doubling' or 'neimark_sacker', got {kind!r}")
+    ga, gb = crossing_value(orbit_a.multipliers, kind), crossing_value(orbit_b.multipliers, kind)
+    if ga is None or gb is None or ga * gb > 0:
+        raise ValueError(f"the two orbits do not bracket a {kind} crossing ({ga}, {gb})")
+    a, b, side = orbit_a, orbit_b, 0
+    for _ in range(max_iterations):
+        f = ga / (ga - gb)
+        p = a.p + f * (b.p - a.p)
+        U0, T = a.U0 + f * (b.U0 - a.U0), a.T + f * (b.T - a.T)
+        ref = a if f < 0.5 else b
+        o = solve_orbit(problem, U0, T, p, a.N, phase=(ref.U0, ref.trajectory.udot_end), **options)
+        g = crossing_value(o.multipliers, kind)
+        if abs(g) <= crossing_tol or abs(b.p - a.p) <= 1e-14 * (1 + abs(p)):
+            return p, o
+        if g * ga > 0:
+            a, ga = o, g
+            gb, side = (gb / 2, 1) if side == 1 else (gb, 1)
+        else:
+            b, gb = o, g
+            ga, side = (ga / 2, -1) if side == -1 else (ga, -1)
+    raise OrbitError(f"{kind} crossing not located in {max_iterations} iterations")
+
+
+def fit_log_period(p, T, side=None):
+    """Fit T = -a log|p - p_c| + b to a family approaching a homoclinic orbit.
+    side: +1 if p_c lies above the data (p increasing towards it), -1 below; default from the
+    data (the end with the larger period).  Returns dict a, b, p_c, rms."""
+    p, T = np.asarray(p, float), np.asarray(T, float)
+    if p.size < 4:
+        raise ValueError(f"need at least 4 points to fit, got {p.size}")
+    side = side or (1 if p[np.argmax(T)] >= p[np.argmin(T)] else -1)
+    edge, span = (p.max() if side > 0 else p.min()), np.ptp(p)
+
+    def fit(pc):
+        X = np.column_stack([-np.log(np.abs(p - pc)), np.ones_like(p)])
+        coef, *_ = np.linalg.lstsq(X, T, rcond=None)
+        return coef, float(np.sqrt(np.mean((X @ coef - T) ** 2)))
+    lo, hi = sorted([edge + side * 1e-12 * max(span, 1), edge + side * span])
+    best = so.minimize_scalar(lambda pc: fit(pc)[1], bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-14})
+    (a, b), rms = fit(best.x)
+    return {"a": float(a), "b": float(b), "p_c": float(best.x), "rms": rms}

@@ -1,0 +1,341 @@
+"""Periodic orbits of a DAE as fixed points of the period map of fixed-step BDF2.
+
+Problem interface (the project's residual signature): R(u, udot, p) = B(u) udot + F(u, p) with
+    residual(u, udot, p)            -> R (n,)
+    jacobian(u, udot, p)            -> dR/du at fixed udot, including d(B(u) udot)/du
+    mass(u, p)                      -> B(u) = dR/dudot (may be singular: algebraic rows)
+    parameter_derivative(u, udot, p) -> dR/dp (n,), only for a free parameter (p a float)
+Matrices may be dense arrays or scipy sparse.  All quantities are dimensionless.
+
+Discrete period map Phi(U0, T, p): N fixed steps of h = T/N cover [0, T].  Start (the choice
+of this module, same as solvers/timestep.py): the first interval [0, h] is covered by BDF1 at
+h/2^k and BDF2 at h/2^k, h/2^(k-1), ..., h/2 (k = start_levels, default 2), then N - 1 BDF2
+steps of h.  The map depends on U0 alone (no second starting value, so its fixed points and
+multipliers are those of a map on R^n; a two-step periodic start U_{-1} = U_{N-1} would double
+the state and add the parasitic root).  All step ratios are fixed, so the BDF coefficients do
+not depend on T.  A fixed point differs from the exact cycle by O(h^2) (tests/test_orbits_*).
+
+Linearisation (exact for the discrete map, up to the step Newton tolerance step_tol, default
+1e-14 relative, estimated from the contraction rate; a step whose chord iteration stagnates
+below 1e-10 is accepted as at its roundoff floor): every step
+    R(U_{i+1}, Udot_{i+1}, p) = 0,  Udot_{i+1} = [alpha (U_{i+1} - U_i) - gamma (U_i - U_{i-1})] / h_i
+is solved by chord Newton, then A_i = dR/du + (alpha/h_i) B at the converged (U_{i+1}, Udot_{i+1})
+is factorised once (and used for one polishing Newton correction, so the step equations hold to
+roundoff and A_i is at the state to step_tol): it is the next step's chord matrix and the
+tangent-linear operator
+    A_i dU_{i+1} = B_i [(alpha + gamma) dU_i - gamma dU_{i-1}] / h_i + B_i Udot_{i+1} dT / T - R_p dp
+(h_i = s_i T, so dh_i / h_i = dT / T).  One factorisation per step (N + k per map; the count
+is the cost in LU equivalents); a Jacobian-vector product costs N + k solves and mass products.
+Memory: all N + k factorisations are kept (fine for small problems; for large ones mind the fill).
+
+Newton on (U0, T): residual Phi(U0, T) - U0 and the phase condition <U0 - U_ref, v_ref> = 0
+(v_ref the reference time derivative), bordered Jacobian [M - I, Phi_T; v_ref^T, 0] solved by
+GMRES; an optional extra linear constraint (amplitude, arclength) frees p.  Converged when
+max|Phi(U0, T) - U0| <= tol (period-map tolerance, default 1e-9) and the phase residual is
+below tol.  Floquet multipliers: eigenvalues of M = dPhi/dU0 (dense for n <= multiplier_dense_limit,
+else ARPACK with a LinearOperator); the one nearest 1 is the trivial multiplier, reported as
+|mu_1 - 1| (O(h^2) for the discrete map, -> 0 with N).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .linear import factorize as sparse_factorize
+from .timestep import bdf_coefficients, extrapolate
+
+__all__ = ["step_schedule", "Trajectory", "period_map", "Orbit", "OrbitError", "solve_orbit",
+           "floquet_multipliers", "OrbitStats"]
+
+
+class OrbitError(RuntimeError):
+    pass
+
+
+@dataclass
+class OrbitStats:
+    factorizations: int = 0          # LU equivalents
+    solves: int = 0
+    residual_evaluations: int = 0
+    period_maps: int = 0
+    jacobian_products: int = 0
+    gmres_iterations: int = 0
+    newton_iterations: int = 0
+
+
+class _DenseLU:
+    def __init__(self, A):
+        self.lu = sla.lu_factor(A, check_finite=False)   # residuals are checked for finiteness
+
+    def solve(self, b):
+        return sla.lu_solve(self.lu, b, check_finite=False)
+
+
+def _factorize(A, dense_limit, factorize):
+    if factorize is not None:
+        return factorize(A)
+    if A.shape[0] <= dense_limit:
+        return _DenseLU(A.toarray() if sp.issparse(A) else np.asarray(A, dtype=float))
+    return sparse_factorize(sp.csr_matrix(A))
+
+
+def step_schedule(N, start_levels=2):
+    """Fractions s_i of T (sum 1), orders, alpha_i, gamma_i of the N + k steps of the period map."""
+    if int(N) != N or N < 3:
+        raise ValueError(f"N (steps per period) must be an integer >= 3, got {N!r}")
+    if int(start_levels) != start_levels or not 0 <= start_levels <= 10:
+        raise ValueError(f"start_levels must be an integer in [0, 10], got {start_levels!r}")
+    k = int(start_levels)
+    s = [2.0 ** -k] + [2.0 ** -(k - j) for j in range(k)] + [1.0] * (int(N) - 1)
+    coef = [bdf_coefficients(s[0])] + [bdf_coefficients(s[i], s[i - 1]) for i in range(1, len(s))]
+    return (np.array(s) / N, np.array([1] + [2] * (len(s) - 1)),
+            np.array([c[0] for c in coef]), np.array([c[1] for c in coef]))
+
+
+class Trajectory:
+    """One evaluation of the period map with everything its linearisation needs."""
+
+    def __init__(self, problem, U0, T, p, N, start_levels=2, step_tol=1e-14, max_step_iterations=20,
+                 with_parameter=False, dense_limit=200, factorize=None, stats=None):
+        self.problem, self.T, self.p, self.N = problem, float(T), p, N
+        self.stats = stats if stats is not None else OrbitStats()
+        self.s, self.orders, self.alpha, self.gamma = step_schedule(N, start_levels)
+        self.h = self.s * self.T
+        self.times = np.concatenate([[0.0], np.cumsum(self.h)])
+        self.times[-1] = self.T
+        self.states = [np.array(U0, dtype=float)]
+        self.udots, self.lus, self.masses, self.dRdp = [], [], [], []
+        lu, c_lu = None, None
+        for i in range(len(self.h)):
+            h, a, g = self.h[i], self.alpha[i], self.gamma[i]
+            Un = self.states[-1]
+            back = g * (Un - self.states[-2]) if self.orders[i] == 2 else 0.0
+
+            def udot(U):
+                return (a * (U - Un) - back) / h
+            U = extrapolate(self.times[max(0, i - 2):i + 1], self.states[max(0, i - 2):], self.times[i + 1])
+            if lu is None or abs(a / h - c_lu) > 1e-12 * c_lu:
+                lu, c_lu = self._factor(U, udot(U), a / h, dense_limit, factorize), a / h
+            fresh, prev = False, None
+            for it in range(max_step_iterations):
+                R = self._residual(U, udot(U))
+                if not np.all(np.isfinite(R)):
+                    raise OrbitError(f"step {i}: residual not finite (T = {T}, p = {p})")
+                dU = -lu.solve(R)
+                self.stats.solves += 1
+                U = U + dU
+                d = np.max(np.abs(dU)) / (1.0 + np.max(np.abs(U)))
+                rate = d / prev if prev else None
+                if d <= step_tol or (rate is not None and rate < 1 and rate / (1 - rate) * d <= step_tol):
+                    break
+                if fresh and rate is not None and rate >= 0.5 and d <= 1e-10:
+                    break                                       # stagnation at the roundoff floor
+                if rate is not None and rate > 0.2 and not fresh:   # the chord matrix is too old
+                    lu, fresh, prev = self._factor(U, udot(U), a / h, dense_limit, factorize), True, None
+                    continue
+                prev = d
+            else:
+                raise OrbitError(f"step {i}: Newton did not converge in {max_step_iterations} "
+                                 f"iterations (update {d:.2e}, T = {T}, p = {p})")
+            lu = self._factor(U, udot(U), a / h, dense_limit, factorize)   # exact linearisation, next chord
+            U = U - lu.solve(self._residual(U, udot(U)))   # one Newton polish: roundoff-level step error
+            self.stats.solves += 1
+            Ud = udot(U)
+            self.lus.append(lu)
+            self.masses.append(problem.mass(U, p))
+            if with_parameter:
+                self.dRdp.append(np.asarray(problem.parameter_derivative(U, Ud, p), dtype=float))
+            self.states.append(U)
+            self.udots.append(Ud)
+        self.stats.period_maps += 1
+        self.states = np.array(self.states)
+        self.U_end = self.states[-1]
+
+    def _residual(self, U, Ud):
+        self.stats.residual_evaluations += 1
+        return np.asarray(self.problem.residual(U, Ud, self.p), dtype=float)
+
+    def _factor(self, U, Ud, c, dense_limit, factorize):
+        J, B = self.problem.jacobian(U, Ud, self.p), self.problem.mass(U, self.p)
+        A = (J + c * B) if not (sp.issparse(J) or sp.issparse(B)) else sp.csr_matrix(J) + c * sp.csr_matrix(B)
+        self.stats.factorizations += 1
+        return _factorize(A, dense_limit, factorize)
+
+    def tangent(self, dU0, dT=0.0, dp=0.0):
+        """dU_end for perturbations (dU0, dT, dp) of the discrete map (exact linearisation)."""
+        if dp and not self.dRdp:
+            raise ValueError("this trajectory was computed without with_parameter=True")
+        self.stats.jacobian_products += 1
+        prev, cur = None, np.array(dU0, dtype=float)
+        for i in range(len(self.h)):
+            a, g, h = self.alpha[i], self.gamma[i], self.h[i]
+            hist = (a + g) * cur - g * prev if self.orders[i] == 2 else a * cur
+            rhs = self.masses[i] @ (hist / h + self.udots[i] * (dT / self.T))
+            if dp:
+                rhs = rhs - dp * self.dRdp[i]
+            prev, cur = cur, self.lus[i].solve(rhs)
+            self.stats.solves += 1
+        return cur
+
+    @property
+    def udot_end(self):
+        """BDF2 time derivative at t = T (= at t = 0 on a converged orbit)."""
+        return self.udots[-1]
+
+
+def period_map(problem, U0, T, p, N, **options) -> Trajectory:
+    """Phi(U0, T, p) = Trajectory(...).U_end; options as Trajectory."""
+    return Trajectory(problem, U0, T, p, N, **options)
+
+
+def floquet_multipliers(traj: Trajectory, k=6, dense_limit=60):
+    """Eigenvalues of the monodromy M = dPhi/dU0 (modulus descending; all of them if n <= dense_limit)."""
+    n = traj.states.shape[1]
+    if n <= dense_limit:
+        M = np.column_stack([traj.tangent(e) for e in np.eye(n)])
+        mu = np.linalg.eigvals(M)
+    else:
+        op = spla.LinearOperator((n, n), matvec=lambda v: traj.tangent(np.real(v)), dtype=float)
+        mu = spla.eigs(op, k=min(k, n - 2), which="LM", return_eigenvectors=False, tol=1e-10)
+    return mu[np.argsort(-np.abs(mu))]
+
+
+@dataclass
+class Orbit:
+    U0: np.ndarray
+    T: float
+    p: object
+    N: int
+    converged: bool
+    residual: float                  # max|Phi(U0, T) - U0| at the returned point
+    phase_residual: float
+    iterations: int
+    trajectory: Trajectory = field(repr=False)
+    multipliers: np.ndarray = None
+    trivial_error: float = None      # |mu_1 - 1| of the multiplier nearest 1
+    stats: OrbitStats = None
+    history: list = field(default_factory=list)   # residual per Newton iteration
+
+    @property
+    def states(self):
+        return self.trajectory.states
+
+    @property
+    def times(self):
+        return self.trajectory.times
+
+    def nontrivial_multipliers(self):
+        if self.multipliers is None:
+            return None
+        i = int(np.argmin(np.abs(self.multipliers - 1)))
+        return np.delete(self.multipliers, i)
+
+    def stable(self):
+        m = self.nontrivial_multipliers()
+        return None if m is None else bool(np.all(np.abs(m) < 1))
+
+
+def _set_multipliers(orbit, k, dense_limit):
+    mu = floquet_multipliers(orbit.trajectory, k=k, dense_limit=dense_limit)
+    orbit.multipliers = mu
+    orbit.trivial_error = float(np.min(np.abs(mu - 1)))
+
+
+def solve_orbit(problem, U0, T, p, N, *, phase=None, constraint=None, tol=1e-9, max_iterations=20,
+                gmres_rtol=1e-10, gmres_restart=None, start_levels=2, step_tol=1e-14,
+                multipliers=True, n_multipliers=6, multiplier_dense_limit=60, dense_limit=200,
+                factorize=None, stats=None, max_halvings=6, callback=None) -> Orbit:
+    """Newton for a periodic orbit: Phi(U0, T, p) = U0, <U0 - U_ref, v_ref> = 0.
+
+    phase: (U_ref, v_ref); default U_ref = U0 (the guess) and v_ref = BDF2 Udot(T) of the first map.
+    constraint: None (p fixed) or (c_U, c_T, c_p, value): the extra equation
+      <c_U, U0> + c_T T + c_p p = value that frees p (a float); needs problem.parameter_derivative.
+    tol: on max|Phi - U0| and on |phase residual| (units of U).  gmres_rtol: relative GMRES
+      tolerance of the bordered solve.  N steps per period; start_levels, step_tol as Trajectory.
+    multipliers: compute the Floquet multipliers at the converged orbit (all from the dense
+      monodromy if n <= multiplier_dense_limit, else the n_multipliers leading ones by ARPACK).
+    dense_limit: factorise step matrices densely up to this size (else solvers.linear.factorize,
+      or the given factorize(A) -> object with solve(b)).
+    max_halvings: step damping (a trial step whose map fails or whose residual grows tenfold
+      is halved).  callback(info): progress after every residual evaluation (iteration,
+      residual, T, p, GMRES iterations so far).
+    Raises OrbitError if Newton does not reach tol in max_iterations.
+    """
+    if not T > 0:
+        raise ValueError(f"T (period) must be > 0, got {T!r}")
+    if not tol > 0:
+        raise ValueError(f"tol must be > 0, got {tol!r}")
+    stats = stats if stats is not None else OrbitStats()
+    free_p = constraint is not None
+    opts = dict(start_levels=start_levels, step_tol=step_tol, with_parameter=free_p,
+                dense_limit=dense_limit, factorize=factorize, stats=stats)
+    U, T = np.array(U0, dtype=float), float(T)
+    n = U.size
+    traj = Trajectory(problem, U, T, p, N, **opts)
+    U_ref, v_ref = (U.copy(), traj.udot_end.copy()) if phase is None else (np.asarray(phase[0], float),
+                                                                          np.asarray(phase[1], float))
+    vscale = np.linalg.norm(v_ref)
+    if not vscale > 0:
+        raise ValueError("phase reference derivative v_ref is zero (the guess is an equilibrium)")
+    v = v_ref / vscale
+    history = []
+    m = n + 1 + free_p
+    for it in range(max_iterations + 1):
+        r = traj.U_end - U
+        g = float(v @ (U - U_ref))
+        rows = [r, [g]]
+        if free_p:
+            cU, cT, cp, value = constraint
+            rows.append([float(cU @ U + cT * T + cp * p - value)])
+        F = np.concatenate(rows)
+        res = float(np.max(np.abs(r)))
+        history.append(res)
+        if callback:
+            callback({"iteration": it, "residual": res, "T": T, "p": p, "gmres": stats.gmres_iterations})
+        if res <= tol and np.max(np.abs(F[n:])) <= tol:
+            orbit = Orbit(U, T, p, N, True, res, abs(g), it, traj, stats=stats, history=history)
+            if multipliers:
+                _set_multipliers(orbit, n_multipliers, multiplier_dense_limit)
+            return orbit
+        if it == max_iterations:
+            break
+
+        def matvec(x, traj=traj):
+            dU, dT = x[:n], x[n]
+            dp = x[n + 1] if free_p else 0.0
+            out = [traj.tangent(dU, dT, dp) - dU, [v @ dU]]
+            if free_p:
+                out.append([cU @ dU + cT * dT + cp * dp])
+            return np.concatenate(out)
+        op = spla.LinearOperator((m, m), matvec=matvec, dtype=float)
+        count = [0]
+        dx, info = spla.gmres(op, -F, rtol=gmres_rtol, atol=0.0, restart=gmres_restart or min(m, 200),
+                              maxiter=20, callback=lambda _: count.__setitem__(0, count[0] + 1),
+                              callback_type="pr_norm")
+        stats.gmres_iterations += count[0]
+        stats.newton_iterations += 1
+        del op, matvec
+        traj = None                    # free its factorisations before the trial map is built
+        # damped: halve the step while the map fails (steps diverge, T <= 0) or the residual
+        # grows more than tenfold (Newton from too far)
+        for _ in range(max_halvings + 1):
+            U1, T1, p1 = U + dx[:n], T + dx[n], (p + dx[n + 1]) if free_p else p
+            try:
+                if not T1 > 0:
+                    raise OrbitError(f"the period became {T1}")
+                trial = Trajectory(problem, U1, T1, p1, N, **opts)
+                if np.max(np.abs(trial.U_end - U1)) <= 10 * max(res, tol):
+                    break
+            except (OrbitError, np.linalg.LinAlgError, ValueError):
+                pass
+            dx = dx / 2
+        else:
+            raise OrbitError(f"no acceptable Newton step after {max_halvings} halvings "
+                             f"(max|Phi - U0| = {res:.3e})")
+        U, T, p, traj = U1, T1, p1, trial
+    raise OrbitError(f"orbit Newton did not converge in {max_iterations} iterations: "
+                     f"max|Phi - U0| = {history[-1]:.3e} (tol {tol:.1e}), history {history}")

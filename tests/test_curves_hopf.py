@@ -1,0 +1,97 @@
+"""Hopf curves (continuation.hopfcurve): the Brusselator's Hopf curve b = 1 + a^2 with
+omega = a, the Bogdanov-Takens normal form's Hopf curve, and Taylor tests of the Hopf
+test functions Re g, Im g (state-dependent mass included)."""
+import numpy as np
+import pytest
+
+from continuation import ContinuationParameters, HopfCurveProblem, hopf_curve
+from curve_problems import BogdanovTakensNormalForm, BrusselatorDAE, StateDependentMass
+from taylor import ratios, taylor_remainders
+
+
+@pytest.mark.parametrize("corrector", ["newton", "chord"])
+def test_brusselator_dae_hopf_curve_is_b_equal_1_plus_a_squared(corrector):
+    """DAE Brusselator (singular B = diag(1, 1, 0)): the curve traced in a from 1 to 2 from a
+    perturbed guess lies on b = 1 + a^2 with omega = a to 1e-8 at every point."""
+    pb = BrusselatorDAE()
+    params = ContinuationParameters(ds=0.05, ds_max=0.2, p_max=2.0, max_steps=100,
+                                    corrector=corrector)
+    branch, _ = hopf_curve(pb, pb.steady(1.0, 2.0) + 0.01, 2.02, 1.0, 0.97, params)
+    assert branch.stop_reason.startswith("reached p_max")
+    a, b, omega = branch.p, branch.observable("p1"), branch.observable("omega")
+    assert a[0] == 1.0 and abs(a[-1] - 2.0) < 1e-12 and len(branch) > 5
+    assert np.max(np.abs(b - 1 - a**2)) < 1e-8
+    assert np.max(np.abs(omega - a)) < 1e-8
+    assert not branch.special_points          # no codimension-2 point on this curve
+
+
+@pytest.mark.parametrize("corrector", ["newton", "chord"])
+def test_bt_normal_form_hopf_curve_ends_at_bt(corrector):
+    """x' = y, y' = b1 + b2 x + x^2 - x y: Hopf curve b1 = 0, omega^2 = -b2; omega -> 0 at the
+    BT point b1 = b2 = 0, located to 1e-6 (the curve passes on to the mirror omega < 0)."""
+    params = ContinuationParameters(ds=0.05, ds_max=0.1, p_min=-1.0, p_max=0.5, max_steps=200,
+                                    corrector=corrector)
+    branch, _ = hopf_curve(BogdanovTakensNormalForm(), [0.0, 0.0], 0.0, -1.0, 1.0, params)
+    b2, b1, omega = branch.p, branch.observable("p1"), branch.observable("omega")
+    assert np.max(np.abs(b1)) < 1e-8 and np.max(np.abs(omega**2 + b2)) < 1e-8
+    bt = branch.special("bt")
+    assert len(bt) == 1 and bt[0].data["converged"]
+    assert abs(bt[0].param) < 1e-6 and abs(bt[0].observables["p1"]) < 1e-6
+    assert abs(bt[0].state[-1]) < 1e-6
+
+
+@pytest.mark.parametrize("direction", ["u", "p1", "omega", "p2", "all"])
+def test_hopf_test_function_derivatives_taylor(direction):
+    """Rows Re g, Im g of the Hopf system's Jacobian (J_u[v] for complex v, the mass
+    derivative d/du (B(u) v), g_p1, g_omega, g_p2) against g: remainder ratios ~4."""
+    pb = StateDependentMass()
+    u, p1, p2, omega = np.array([0.7, -0.4, 0.9]), 1.3, 0.6, 0.8
+    curve = HopfCurveProblem(pb, u, p1, p2, omega)
+    x = curve.x0(u, p1, omega)
+    rng = np.random.default_rng(3)
+    dx, dp2 = rng.standard_normal(5), 0.0
+    mask = {"u": [0, 1, 2], "p1": [3], "omega": [4], "p2": [], "all": [0, 1, 2, 3, 4]}[direction]
+    dx[[i for i in range(5) if i not in mask]] = 0.0
+    dp2 = 1.0 if direction in ("p2", "all") else 0.0
+    f = lambda z: curve.residual(z[:-1], z[-1])
+    derivative = curve.jacobian(x, p2) @ dx + curve.dparam(x, p2) * dp2
+    _, rem = taylor_remainders(f, np.append(x, p2), np.append(dx, dp2), derivative, rows=[3, 4])
+    assert rem[0] > 1e-12
+    assert all(3.8 < q < 4.2 for q in ratios(rem)), ratios(rem)
+
+
+def test_hopf_needs_mass():
+    class NoMass(BrusselatorDAE):
+        mass = None
+    with pytest.raises(ValueError, match="mass"):
+        HopfCurveProblem(NoMass(), [1.0, 2.0, 3.0], 2.0, 1.0, 1.0)
+
+
+@pytest.mark.slow
+def test_channel_hopf_system_taylor():
+    """The channel's Hopf system on coarse (complex-step second derivatives of the model,
+    ALE mass derivative d/dU (B(U) v) from the Jacobian with Udot = v): Taylor ratios ~4 in
+    every unknown (U from eps = 2e-3 on: at 1e-2 the cubic term still shows, 5.95 -> 4.10)."""
+    from bifurc.channel import Channel
+    from bifurc.curves import ChannelTwoParameters
+    from bifurc.params import make_parameters
+    channel = Channel("coarse")
+    steady = channel.steady(make_parameters(re=200.0, c_lambda=1600.0))
+    curve = HopfCurveProblem(ChannelTwoParameters(channel, steady.par), steady.U, 200.0, 1600.0, 1.0)
+    x, n = curve.x0(steady.U, 200.0, 1.0), curve.n
+    rng = np.random.default_rng(0)
+    for part in ("u", "re", "omega", "c_lambda"):
+        dx, dp2 = np.zeros(n + 2), 0.0
+        if part == "u":
+            dx[:n] = 1e-2 * rng.standard_normal(n)
+        elif part == "re":
+            dx[n] = 1.0
+        elif part == "omega":
+            dx[n + 1] = 1.0
+        else:
+            dp2 = 10.0
+        derivative = curve.jacobian(x, 1600.0) @ dx + curve.dparam(x, 1600.0) * dp2
+        _, rem = taylor_remainders(lambda z: curve.residual(z[:-1], z[-1]), np.append(x, 1600.0),
+                                   np.append(dx, dp2), derivative,
+                                   eps0=2e-3 if part == "u" else 1e-2, rows=[n, n + 1])
+        assert all(3.6 < q < 4.4 for q in ratios(rem)), (part, ratios(rem))
