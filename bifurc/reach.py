@@ -15,10 +15,9 @@ from __future__ import annotations
 from continuation import ContinuationParameters, Event, continuation
 from solvers.steady import START_RE, low_re_start, solve_steady
 
+from .branches import BRANCH_NAMES
 from .params import ParameterError
 from .problem import ChannelProblem
-
-BRANCH_NAMES = ("upper", "intermediate", "lower")
 
 
 def search_bound(re):
