@@ -82,7 +82,12 @@ class Channel:
                 guess = None
         if guess is None:
             U, label, info = steady_at(self, par, branch, log=log)
-        final = solve_steady(self.model, par, U, tol=tol)      # polish; 0-1 iterations
+        # polish to 1e-3 tol (row-scaled, so reachable for stiff rows): the legs before stop
+        # at tol with chord iterations, and users compare states to round-off
+        try:
+            final = solve_steady(self.model, par, U, tol=1e-3 * tol)
+        except NewtonError:
+            final = solve_steady(self.model, par, U, tol=tol)
         t1 = time.perf_counter()
         timing = {"assembly_s": self.model.stats["assembly_seconds"] - a0,
                   "factor_s": linear.FACTOR_STATS["factor_seconds"] - f0, "total_s": t1 - t0}

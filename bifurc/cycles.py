@@ -59,8 +59,9 @@ class ChannelDAE:
         ch, par = self.channel, self.par
         row = dict(ch.observables(U))
         e = ch.observer.energy(U, par, Udot)
-        row.update({k: e[k] for k in ("P", "F", "D", "P_reaction", "F_volume", "K", "U_kappa",
-                                      "U_lambda", "P_e", "imbalance_consistent")})
+        row.update({k: e[k] for k in ("P", "F", "D", "P_reaction", "F_volume", "W_outlet", "K",
+                                      "U_kappa", "U_lambda", "P_e", "K_wall", "D_wall",
+                                      "imbalance_consistent") if k in e})
         row.update(ch.observer.energies(U, par))
         row.update({f"wall_{i:03d}": v for i, v in enumerate(self.wall(U))})
         return row

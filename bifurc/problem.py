@@ -14,6 +14,7 @@ quotient.  tests/test_problem.py checks it against a Taylor expansion.
 from __future__ import annotations
 
 import numpy as np
+import scipy.sparse as sp
 
 from solvers.linear import factorize
 
@@ -32,17 +33,36 @@ class ChannelProblem:
         self.beam_weight = beam_weight
         self.spectrum = spectrum        # a stability.SpectrumCache: eigenvalues per point
 
+    row_scale = None    # optional fixed row scaling s: the problem is then D^-1 R, D = diag(s)
+
     def par(self, p):
         return self.base.replace(**{self.name: p})
 
+    def scale_rows(self, u, p, tol):
+        """Divide every row by max(1, ROW_FLOOR / tol sum_j |J_ij|) at (u, p), fixed from now
+        on: the same zero set, but a max-norm tolerance tol becomes reachable for rows with
+        huge coefficients (the beam rows at c_lambda = 1e12; solvers.newton.ROW_FLOOR)."""
+        from solvers.newton import ROW_FLOOR
+        J = self.model.jacobian(u, self.par(p))
+        s = np.maximum(1.0, ROW_FLOOR / tol * np.asarray(abs(J).sum(axis=1)).ravel())
+        self.row_scale = None if np.all(s == 1.0) else s
+        return self
+
+    def _scaled(self, x):
+        if self.row_scale is None:
+            return x
+        if sp.issparse(x):
+            return (sp.diags(1.0 / self.row_scale) @ x).tocsr()
+        return x / self.row_scale
+
     def residual(self, u, p):
-        return self.model.residual(u, self.par(p))
+        return self._scaled(self.model.residual(u, self.par(p)))
 
     def jacobian(self, u, p):
-        return self.model.jacobian(u, self.par(p))
+        return self._scaled(self.model.jacobian(u, self.par(p)))
 
     def dparam(self, u, p):
-        return self.model.dparam(u, self.par(p), self.name)
+        return self._scaled(self.model.dparam(u, self.par(p), self.name))
 
     def second_derivative(self, u, p, du, dp):
         """(d/de J, d/de R_p) along (du, dp), exact by complex step."""
@@ -54,7 +74,7 @@ class ChannelProblem:
         dJ = dJ.imag / h if dJ.dtype.kind == "c" else dJ * 0.0
         dRp = self.model.dparam(uc, par, self.name)
         dRp = dRp.imag / h if np.iscomplexobj(dRp) else dRp * 0.0
-        return dJ.tocsr(), dRp
+        return self._scaled(dJ.tocsr()), self._scaled(dRp)
 
     def inner_weights(self):
         """Arclength weights: RMS over the fluid unknowns plus BEAM_WEIGHT times the RMS over

@@ -129,7 +129,7 @@ def steady_at(channel, par, branch=None, log=None, ds=0.5):
                                  f"reached; no {branch} branch there")
         return start.x, "upper", info
     target = float(par.re)
-    problem = ChannelProblem(channel, par.replace(re=re0), energy=False)
+    problem = ChannelProblem(channel, par.replace(re=re0), energy=False).scale_rows(start.x, re0, 1e-9)
     U, re, steps = _natural_leg(problem, start.x, re0, target, log)
     info["natural_steps"] += steps
     folds = info["folds"]

@@ -92,7 +92,7 @@ def test_energy_budget(energy_runs, coarse, wall_mode):
         t = np.asarray(s["t"])
         assert np.nanmax(np.abs(s["imbalance_consistent"][1:])) < 1e-8   # [0]: the start is not a DAE solution
         rate = {k: bdf2_derivative(t, np.asarray(s[k])) for k in ("E_K", "E_kappa", "E_lambda", "E_pe")}
-        imb = (np.asarray(s["P_reaction"]) + np.asarray(s["F_volume"]) + rate["E_pe"]
+        imb = (np.asarray(s["P_reaction"]) + np.asarray(s["F_volume"]) + np.asarray(s["W_outlet"]) + rate["E_pe"]
                - rate["E_K"] - np.asarray(s["D"]) - rate["E_kappa"] - rate["E_lambda"])
         # the published forms carry the spatial error of the boundary integrals as well
         pub = (np.asarray(s["P"]) + np.asarray(s["F"]) + rate["E_pe"] - rate["E_K"] - np.asarray(s["D"])
@@ -127,7 +127,7 @@ def test_rigid_poiseuille_kept_exactly(coarse):
     from test_poiseuille import outlet_shear_load
     model = coarse.model
     from solvers.model import ModelParameters
-    par = ModelParameters(re=200.0)
+    par = ModelParameters(re=200.0, outlet="traction-free")
     cols = np.arange(model.n_vel + model.nP)
     load = outlet_shear_load(coarse, 200.0)[cols]
 

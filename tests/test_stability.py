@@ -223,7 +223,7 @@ def test_channel_leading_eigenvalues_pinned(coarse, steady_state):
     """Regression: the two least stable pairs on the upper branch at Re = 195 (coarse),
     also checked against time integration in tests/test_cycle.py."""
     from bifurc.problem import ChannelProblem
-    st = steady_state("coarse", 195.0)
+    st = steady_state("coarse", 195.0, outlet="traction-free")   # the outlet of these pins
     pb = ChannelProblem(coarse, st.par)
     s = spectrum(pb, st.U, 195.0, nev=6, band=(1.5, 3))
     pairs = sorted(s.complex_pairs(), key=lambda z: -z.real)
