@@ -10,7 +10,8 @@ A factorisation is timed cold (the first of its sparsity pattern) and warm (best
 repeats): solvers.linear may reuse the symbolic analysis of a pattern it has seen, and
 the eigen solves run after the factorisations, so theirs is warm, as along a branch.
 
-Run: .venv/bin/python benchmarks/eigen_bench.py [--nx 256 --ny 128 --target 0.5j]
+Run: .venv/bin/python benchmarks/eigen_bench.py [--nx 256 --ny 128 --target 0.5j --ncv 30]
+(The channel's per-level cost of a whole band, before and after: benchmarks/eigen_cost.py.)
 """
 import argparse
 import os
@@ -46,6 +47,9 @@ def main():
     parser.add_argument("--target", type=complex, default=0.5j)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--backends", default="slepc,arpack")
+    parser.add_argument("--ncv", type=int, default=None,
+                        help="Krylov space size (default: eigs_near's, max(2 nev + 1, 20); "
+                             "bifurc.stability's default strategy uses 30)")
     args = parser.parse_args()
 
     A, M = oseen_beam_pencil(args.nx, args.ny)
@@ -59,7 +63,7 @@ def main():
     print(f"complex factorisation of A - sigma M: cold {cplx_cold:6.2f} s, warm {cplx_warm:6.2f} s")
 
     for backend in args.backends.split(","):
-        runs = [timed(lambda: eigs_near(A, M, sigma, nev=6, backend=backend))
+        runs = [timed(lambda: eigs_near(A, M, sigma, nev=6, backend=backend, ncv=args.ncv))
                 for _ in range(args.repeats)]
         t_eig, result = min(runs, key=lambda run: run[0])
         print(f"{backend:>6}: eigen solve {t_eig:6.2f} s = {t_eig / real_cold:5.1f} x cold real LU"

@@ -165,7 +165,9 @@ def branch_summary(branch: Branch):
     stability = branch.settings.get("metadata", {}).get("stability")
     if stability is not None:
         w, n = stability["band"]
-        stats["eigen_band"] = (f"targets i omega, omega = 0 ... {w:g} ({int(n)} targets), "
+        from .stability import AXIS_STRIP
+        stats["eigen_band"] = (f"targets i omega, omega = 0 ... {w:g} ({int(n)} targets, more added "
+                               f"where the discs leave the strip |Re mu| <= {AXIS_STRIP:g} uncovered), "
                                f"{stability['nev']} eigenvalues each, backend {stability['backend']}")
     return {"metadata": branch.settings.get("metadata", {}), "points": points,
             "special_points": specials, "stop_reason": branch.stop_reason, "statistics": stats}

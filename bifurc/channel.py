@@ -57,7 +57,8 @@ class Channel:
     def params_info(self, par: ModelParameters):
         d = par.as_dict()
         return {"re": d["re"], "c_lambda": d["c_lambda"], "c_kappa": d["c_kappa"], "p_e": d["p_e"],
-                "T": d["T"], "h": d["h"], **GEOMETRY, "law": d["law"], "outlet": d["outlet"]}
+                "T": d["T"], "h": d["h"], **GEOMETRY, "law": d["law"], "outlet": d["outlet"],
+                "wall_mass": d["wall_mass"], "wall_damping": d["wall_damping"]}
 
     def observables(self, U):
         return self.observer.observables(U)
@@ -95,5 +96,6 @@ class Channel:
                            {"iterations": final.iterations, "residual": final.residual,
                             "path_steps": info.get("path_steps", 0),
                             "trace_steps": info.get("trace_steps", 0),
-                            "folds_passed": info.get("folds", []), "history": final.history},
+                            "folds_passed": info.get("folds", []), "history": final.history,
+                            "start_re": info.get("start_re")},
                            timing, label)

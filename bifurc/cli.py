@@ -12,16 +12,27 @@
     bifurc orbit --re 430.3 --c-lambda 100 [--branch lower] [--from-hopf] [--continue-to RE2] [--json f]
     bifurc demo [--out out/]
 
-Every command prints a human table; --json writes machine-readable results.  Invalid
-input exits with status 2 and a one-line message naming the parameter and its range.
+Every command prints a human table on stdout; --json writes machine-readable results.
+Progress: a table row per computed point on stdout (branch, demo), every other progress line
+(steady paths, eigen solves, periods of a time integration) on stderr, one line each, also
+when the output is a file.  Errors, one line on stderr:
+    status 2  "bifurc: error: ..."   input: a parameter and its range, a file that is missing
+              or of another kind, a --resume option that contradicts the file
+    status 1  "bifurc: failed: ..."  a numerical failure (Newton, continuation, eigen solve,
+              time step): what failed, where, and the file that holds what was computed
+    status 130 on Ctrl-C, naming that file too.  BIFURC_DEBUG=1 shows the traceback.
 """
 from __future__ import annotations
 
 import argparse
 import os
 import sys
+import warnings
 
-from .params import ParameterError
+import numpy as np
+
+from .params import RunFailed, RunInterrupted
+from .resume_check import explicit_options
 
 
 class _Parser(argparse.ArgumentParser):
@@ -108,13 +119,15 @@ def build_parser():
     p.add_argument("--branch", default="upper", help="upper (default) or lower")
     p.add_argument("--start", default="perturb", help="perturb (c_lambda + 1 %%, default) or hopf")
     p.add_argument("--dt", type=float, default=0.01, help="time step (> 0; default 0.01)")
-    p.add_argument("--periods", type=int, help="stop after N periods of p_mid")
-    p.add_argument("--t-end", type=float, help="stop at time T")
+    until = p.add_mutually_exclusive_group()
+    until.add_argument("--periods", type=int, help="stop after N periods of p_mid (not with --t-end)")
+    until.add_argument("--t-end", type=float, help="stop at time T (not with --periods)")
     p.add_argument("--out", metavar="FILE", help="checkpoint file (default cycle.npz), with FILE.meta.json")
     p.add_argument("--resume", metavar="FILE", help="continue the run checkpointed in FILE")
     _model_args(p, re_required=False)
     p.add_argument("--re", type=float, help="Reynolds number (> 0)")
-    p.set_defaults(run=c.run_cycle)
+    from .cycles import cycle_command
+    p.set_defaults(run=cycle_command)
 
     from .curve_commands import add_curve_commands
     from .orbit_commands import add_orbit_command
@@ -130,29 +143,49 @@ def build_parser():
     return parser
 
 
+def failure_report(command, err):
+    """(exit status, one line) for an exception that ended `command`."""
+    text = str(err).strip()
+    line = text.splitlines()[0].strip() if text else ""
+    kind = type(err).__name__
+    if isinstance(err, RunFailed):
+        return 1, f"bifurc: failed: {line}"
+    if isinstance(err, RunInterrupted):
+        return 130, f"bifurc: interrupted: {line}"
+    if isinstance(err, KeyboardInterrupt):
+        return 130, "bifurc: interrupted (results computed so far are kept)"
+    if isinstance(err, (np.linalg.LinAlgError, RuntimeError, ArithmeticError, MemoryError)):
+        return 1, (f"bifurc: failed: {command}: {kind}: {line or kind} "
+                   f"(BIFURC_DEBUG=1 shows the details)")
+    if isinstance(err, (ValueError, OSError)):     # parameters, settings, files
+        return 2, f"bifurc: error: {line or kind}"
+    return 1, (f"bifurc: internal error in {command}: {kind}: {line} (BIFURC_DEBUG=1 shows the "
+               f"traceback; please report it)")
+
+
+def _warning_line(message, category, filename, lineno, file=None, line=None):
+    print(f"bifurc: warning: {category.__name__}: {str(message).strip().splitlines()[0]}",
+          file=sys.stderr, flush=True)
+
+
 def main(argv=None):
-    args = build_parser().parse_args(argv)
-    try:
-        return args.run(args) or 0
-    except (ParameterError, ValueError, FileNotFoundError) as err:
-        # user input errors (parameters, settings, files) as one line; BIFURC_DEBUG=1 shows
-        # the traceback
-        if os.environ.get("BIFURC_DEBUG"):
-            raise
-        print(f"bifurc: error: {err}", file=sys.stderr)
-        return 2
-    except RuntimeError as err:
-        # numerical failures (Newton, continuation, eigen solves, time steps): one line naming
-        # what failed; the iteration history follows with BIFURC_DEBUG=1
-        if os.environ.get("BIFURC_DEBUG"):
-            raise
-        first = str(err).splitlines()[0] if str(err) else type(err).__name__
-        print(f"bifurc: failed: {type(err).__name__}: {first} (BIFURC_DEBUG=1 shows the details)",
-              file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("bifurc: interrupted (results computed so far are kept)", file=sys.stderr)
-        return 130
+    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else [os.fspath(a) for a in argv]
+    args = parser.parse_args(argv)
+    args.given_options = explicit_options(parser, argv)
+    with warnings.catch_warnings():
+        if not os.environ.get("BIFURC_DEBUG"):
+            warnings.showwarning = _warning_line        # one line each, like the errors
+        try:
+            return args.run(args) or 0
+        except Exception as err:
+            if os.environ.get("BIFURC_DEBUG"):
+                raise
+            status, line = failure_report(args.command, err)
+        except KeyboardInterrupt as err:
+            status, line = failure_report(args.command, err)
+    print(line, file=sys.stderr, flush=True)
+    return status
 
 
 if __name__ == "__main__":

@@ -1,14 +1,50 @@
 """What the `bifurc` subcommands do (argument parsing lives in cli.py)."""
 from __future__ import annotations
 
-import json
 import os
 import sys
 import time
+from contextlib import contextmanager
+
+import numpy as np
 
 from .channel import Channel
-from .params import ParameterError, check_level, make_parameters, parameters_from_info
+from .params import (ParameterError, RunFailed, RunInterrupted, check_level, check_positive,
+                     make_parameters, parameters_from_info)
+from .resume_check import model_record, refuse_contradictions
 from .storage import write_json
+
+# What the commands print (see cli.py): result tables on stdout, flushed row by row where a
+# row is one computed point (branch, demo); all other progress lines (steady paths, eigen
+# solves, periods of a time integration) one line each on stderr.  A numerical failure
+# raises RunFailed with one line: what failed, where, and which file holds what was computed.
+NUMERICAL_FAILURES = (RuntimeError, ArithmeticError, np.linalg.LinAlgError, MemoryError)
+
+
+def first_line(err):
+    text = str(err).strip()
+    return text.splitlines()[0].strip() if text else type(err).__name__
+
+
+def note(message):
+    """A progress line on stderr, at once (also when stderr is a file or a pipe)."""
+    print(message, file=sys.stderr, flush=True)
+
+
+@contextmanager
+def failure_names(what, saved=lambda: "nothing was saved"):
+    """Numerical failures inside become RunFailed("{what}: {error}; {saved()}") and Ctrl-C
+    RunInterrupted("{saved()}"); `what` and `saved` may be callables (asked at the failure:
+    where the run got to, what the files hold by then)."""
+    try:
+        yield
+    except (RunFailed, RunInterrupted):
+        raise
+    except KeyboardInterrupt:
+        raise RunInterrupted(saved()) from None
+    except NUMERICAL_FAILURES as err:
+        where = what() if callable(what) else what
+        raise RunFailed(f"{where}: {type(err).__name__}: {first_line(err)}; {saved()}") from err
 
 
 def _print_table(title, rows):
@@ -36,7 +72,11 @@ def run_mesh(args):
         ("beam elements", info["beam_elements"]), ("dofs (unknowns)", info["dofs"]),
         ("smallest element size", info["smallest_element"])])
     if args.vtk:
-        ch.cmesh.mesh.save(args.vtk)
+        try:
+            ch.cmesh.mesh.save(args.vtk)
+        except Exception as err:    # meshio: unknown extension; OSError: the path
+            raise ParameterError(f"--vtk {args.vtk}: cannot write the mesh there ({first_line(err)}; "
+                                 f"use .vtu, .vtk or .xdmf)") from None
         print(f"wrote {args.vtk}")
 
 
@@ -58,7 +98,9 @@ def run_steady(args):
     par = _params_from(args)
     level = check_level(args.mesh)
     ch = Channel(level, wall_inertia=par.wall_mass > 0)
-    st = ch.steady(par, log=lambda m: print(m, file=sys.stderr), branch=args.branch)
+    with failure_names(f"steady state at Re = {par.re:g}, c_lambda = {par.c_lambda:g}, p_e = "
+                       f"{par.p_e:g}, mesh {level}" + (f", {args.branch} branch" if args.branch else "")):
+        st = ch.steady(par, log=note, branch=args.branch)
     s = steady_summary(ch, st)
     folds = ", ".join(f"{r:.6g}" for r in st.newton["folds_passed"]) or "none"
     _print_table(f"steady state, Re = {par.re:g}, c_lambda = {par.c_lambda:g}, p_e = {par.p_e:g}, "
@@ -88,24 +130,33 @@ def run_demo(args):
     from .branches import branch_summary, trace_branch
     from .plotting import plot_branch, plot_steady_states
     level = check_level(args.mesh)
+    par0 = make_parameters(re=195.0, c_lambda=1600.0, outlet=args.outlet)
     os.makedirs(args.out, exist_ok=True)
     ch = Channel(level)
     t0 = time.perf_counter()
     states, U = [], None
     print(f"steady states, c_lambda = 1600, mesh {level} ({ch.model.n} dofs)")
-    print(f"{'Re':>6} {'y_min':>10} {'y_max':>10} {'p_mid':>10} {'P':>10} {'D':>10} {'Newton':>6}")
+    print(f"{'Re':>6} {'y_min':>10} {'y_max':>10} {'p_mid':>10} {'P':>10} {'D':>10} {'Newton':>6}", flush=True)
     for re in (150.0, 175.0, 190.0, 195.0, 200.0):
-        st = ch.steady(make_parameters(re=re, c_lambda=1600.0, outlet=args.outlet), guess=U)
+        with failure_names(f"demo: steady state at Re = {re:g}, c_lambda = 1600, mesh {level}",
+                           lambda: "nothing was saved yet"):
+            st = ch.steady(par0.replace(re=re), guess=U)
         U = st.U
         states.append(st)
         o, e = st.observables, st.energy
         print(f"{re:6.1f} {o['y_min']:10.6f} {o['y_max']:10.6f} {o['p_mid']:10.6f} "
-              f"{e['P']:10.6f} {e['D']:10.6f} {st.newton['iterations']:6d}")
+              f"{e['P']:10.6f} {e['D']:10.6f} {st.newton['iterations']:6d}", flush=True)
     fig1 = os.path.join(args.out, "demo_steady.png")
     plot_steady_states(ch, states, fig1)
     print("steady branch through the limit points, Re 195 -> 210")
-    branch = trace_branch(ch, make_parameters(re=195.0, outlet=args.outlet), 195.0, 210.0, ds=0.5,
-                          out=os.path.join(args.out, "demo_branch.npz"))
+    print(BRANCH_HEADER, flush=True)
+    out = os.path.join(args.out, "demo_branch.npz")
+    rows = _BranchRows()
+    with failure_names(lambda: f"demo: continuation in Re {rows.where()}",
+                       lambda: _branch_saved(out, t0, resume_with="bifurc branch --resume")):
+        branch = trace_branch(ch, par0, 195.0, 210.0, ds=0.5, out=out, callback=rows)
+    rows(branch)
+    _check_finished(branch, "re", 210.0, out)
     bs = branch_summary(branch)
     for sp in bs["special_points"]:
         print(f"  {sp['kind']} at Re = {sp['re']:.6f} (y_min = {sp['y_min']:.6f})")
@@ -136,14 +187,15 @@ def _band(text):
         w, n = float(w), int(n)
     except ValueError:
         raise ParameterError(f"band must be OMEGA_MAX,N_TARGETS, e.g. 1.5,3 (got {text!r})") from None
-    if not (w >= 0 and n >= 1) or (w > 0 and n < 2):
-        raise ParameterError(f"band needs omega_max >= 0 and N_TARGETS >= 1 (>= 2 if omega_max > 0); got {text!r}")
+    if not (0 <= w < 1e6 and 1 <= n <= 50) or (w > 0 and n < 2):
+        raise ParameterError(f"band needs 0 <= omega_max < 1e6 and N_TARGETS in [1, 50] (>= 2 if "
+                             f"omega_max > 0); got {text!r}")
     return (w, n)
 
 
 def _check_eigen_args(args):
-    if args.nev < 1:
-        raise ParameterError(f"nev must be >= 1 (got {args.nev})")
+    if not 1 <= args.nev <= 200:
+        raise ParameterError(f"nev must be in [1, 200] (got {args.nev})")
     if args.backend not in ("slepc", "arpack"):
         raise ParameterError(f"backend must be slepc or arpack (got {args.backend!r})")
     _band(args.band)
@@ -151,23 +203,39 @@ def _check_eigen_args(args):
 
 def run_stability(args):
     from .problem import ChannelProblem
+    from .reach import steady_at
     from .stability import spectrum
     par = _params_from(args)
     _check_eigen_args(args)
     if args.branch not in (None, "upper", "intermediate", "lower"):
         raise ParameterError(f"branch must be one of upper, intermediate, lower (got {args.branch!r})")
     ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
-    from .reach import steady_at
-    U, label, _ = steady_at(ch, par, args.branch, log=lambda m: print(m, file=sys.stderr))
+    where = f"Re = {par.re:g}, c_lambda = {par.c_lambda:g}, p_e = {par.p_e:g}, mesh {ch.level}"
+    with failure_names(f"steady state at {where}" + (f", {args.branch} branch" if args.branch else "")):
+        U, label, _ = steady_at(ch, par, args.branch, log=note)
     args.branch = label
-    sp = spectrum(ChannelProblem(ch, par), U, par.re, nev=args.nev, band=_band(args.band),
-                  backend=args.backend)
+    record = {"branch": label, "params": ch.params_info(par), "mesh": ch.mesh_info(),
+              "observables": ch.observables(U)}
+    w, n = _band(args.band)
+    note(f"eigen solve: {n} targets i omega, omega in [0, {w:g}], {args.nev} eigenvalues each, "
+         f"backend {args.backend}, {ch.model.n} dofs ...")
+
+    def saved():
+        if not args.json:
+            return "nothing was saved"
+        write_json(args.json, {**record, "eigenvalues": None, "eigen_solve": "failed"})
+        return f"the steady state is saved in {args.json}"
+    with failure_names(f"eigen solve at {where}, {label} branch (band {args.band}, nev {args.nev}, "
+                       f"backend {args.backend})", saved):
+        sp = spectrum(ChannelProblem(ch, par), U, par.re, nev=args.nev, band=(w, n),
+                      backend=args.backend)
+    note(f"eigen solve done: {len(sp.eigenvalues)} eigenvalues in {sp.seconds:.1f} s")
     verdict = "stable" if sp.stable else f"unstable ({sp.unstable_count} eigenvalues with Re mu > 0)"
     print(f"linear stability, {args.branch} branch, Re = {par.re:g}, c_lambda = {par.c_lambda:g}, "
           f"mesh = {ch.level} ({ch.model.n} dofs), backend {sp.backend}")
     print(f"  band searched: {sp.band}")
     print(f"  {'Re mu':>12} {'Im mu':>12} {'residual':>10}")
-    shown = sp.as_list(args.show)
+    shown = sp.as_list(max(args.show, 0))
     for e in shown:
         print(f"  {e['real']:+12.6f} {e['imag']:+12.6f} {e['residual']:10.1e}")
     if len(sp.eigenvalues) > len(shown):
@@ -175,10 +243,8 @@ def run_stability(args):
     print(f"  verdict: {verdict}; eigen solve {sp.seconds:.1f} s")
     if args.json:
         write_json(args.json, {"eigenvalues": sp.as_list(), "unstable_count": sp.unstable_count,
-                               "stable": sp.stable, "branch": args.branch, "band": sp.band,
-                               "backend": sp.backend, "params": ch.params_info(par),
-                               "mesh": ch.mesh_info(), "observables": ch.observables(U),
-                               "seconds": sp.seconds})
+                               "stable": sp.stable, "band": sp.band, "backend": sp.backend,
+                               "seconds": sp.seconds, **record})
     return 0
 
 
@@ -186,56 +252,109 @@ BRANCH_HEADER = (f"{'Re':>11} {'y_min':>10} {'y_max':>10} {'p_mid':>10} {'P':>10
                  f"{'ds':>9} {'Newton':>6}  branch")
 
 
-def branch_parameter(args):
-    """--param of `branch`, or the one a resumed file was traced in."""
+class _BranchRows:
+    """Continuation callback: the table row of every new point, on stdout at once."""
+
+    def __init__(self, param="re"):
+        self.param, self.n, self.last = param, 0, None
+
+    def __call__(self, branch):
+        from .branches import branch_labels
+        labels = branch_labels(branch)
+        for i in range(self.n, len(branch)):
+            print(_branch_row(branch, i, labels[i]), flush=True)
+        self.n = len(branch)
+        if len(branch):
+            self.last = (branch.params[-1], labels[-1])
+
+    def where(self):
+        if self.last is None:
+            return "at its start point"
+        return f"after {self.param} = {self.last[0]:.6g} ({self.last[1]} branch, point {self.n - 1})"
+
+
+def _branch_saved(path, since, resume_with="--resume"):
+    """What the branch file at `path` holds, for a failure message (nothing if it was not
+    written since the time.perf_counter() value `since`; None: it is a resumed file), and
+    how to resume it when the engine can (an interrupted trace)."""
+    from continuation import Branch
+    try:
+        started = time.time() - (time.perf_counter() - since) if since is not None else None
+        if started is not None and os.path.getmtime(path) < started - 1.0:   # an older run's
+            return "nothing was saved"
+        b = Branch.load(path)
+    except Exception:
+        return "nothing was saved"
+    hint = f" (resume with {resume_with} {path})" if b.stop_reason.startswith("interrupted") else ""
+    return f"the {len(b)} points computed are saved in {path}{hint}"
+
+
+def _check_finished(branch, param, stop, out):
+    """A trace that ended before its stop value (steps failed down to ds_min, max_steps) is
+    a continuation failure: RunFailed naming where and the file."""
+    from .branches import branch_labels
+    reason = branch.stop_reason
+    if not (reason.startswith("step failed") or reason.startswith("max_steps")):
+        return
+    where = f"{param} = {branch.params[-1]:.6g} ({branch_labels(branch)[-1]} branch)"
+    raise RunFailed(f"continuation in {param} stopped at {where} before {param} = {stop:g}: "
+                    f"{first_line(reason)}; the {len(branch)} points computed are saved in {out} "
+                    f"(a smaller --ds may pass)")
+
+
+def _branch_setup(args):
+    """(param, start, stop, par, channel, out) of a new or resumed trace, after every check."""
+    from .branches import check_range
+    from .resume_check import branch_record, load_branch_file
+    _check_eigen_args(args)
+    if args.store not in ("special", "all", "none"):
+        raise ParameterError(f"store must be special, all or none (got {args.store!r})")
     if args.resume is not None:
-        from continuation import Branch
-        return Branch.load(args.resume).settings.get("metadata", {}).get("parameter", "re")
-    return args.param
+        saved = load_branch_file(args.resume)
+        refuse_contradictions(args, branch_record(saved), normalize={"band": _band})
+        meta = saved.settings["metadata"]
+        par = parameters_from_info(meta["params"])
+        ch = Channel(check_level(meta["mesh"]), wall_inertia=par.wall_mass > 0)
+        rec = branch_record(saved)
+        return meta.get("parameter", "re"), rec["start"], rec["stop"], par, ch, args.resume
+    param = args.param
+    start = args.start if args.start is not None else (args.re_start if param == "re" else None)
+    stop = args.stop if args.stop is not None else (args.re_stop if param == "re" else None)
+    if start is None or stop is None:
+        raise ParameterError("branch needs --start and --stop (--re-start and --re-stop for Re), "
+                             "or --resume FILE")
+    if param != "re" and args.re is None:
+        raise ParameterError(f"a trace in {param} needs --re (the Reynolds number, > 0)")
+    check_range(param, start, stop)
+    if not check_positive("ds", args.ds) >= 1e-5:
+        raise ParameterError(f"ds must be >= 1e-05, the smallest step (got {args.ds!r})")
+    par = _params_from(args, re=start if param == "re" else args.re)
+    if param != "re":
+        par = par.replace(**{param: float(start)})
+    ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
+    return param, start, stop, par, ch, args.out or "branch.npz"
 
 
 def run_branch(args):
-    from tqdm import tqdm
-    from .branches import branch_labels, branch_summary, trace_branch
-    param = branch_parameter(args)
-    start = args.start if args.start is not None else (args.re_start if param == "re" else None)
-    stop = args.stop if args.stop is not None else (args.re_stop if param == "re" else None)
-    if args.resume is None and (start is None or stop is None):
-        raise ParameterError("branch needs --start and --stop (--re-start and --re-stop for Re), "
-                             "or --resume FILE")
-    if param != "re" and args.resume is None and args.re is None:
-        raise ParameterError(f"a trace in {param} needs --re (the Reynolds number, > 0)")
-    par = _params_from(args, re=(start or 1.0) if param == "re" else args.re)
-    ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
-    out = args.out or args.resume or "branch.npz"
+    from .branches import branch_summary, trace_branch
+    param, start, stop, par, ch, out = _branch_setup(args)
+    t0 = time.perf_counter()
     print(f"steady branch, c_lambda = {par.c_lambda:g}, p_e = {par.p_e:g}, law = {par.law}, "
           f"outlet = {par.outlet}, mesh = {ch.level} ({ch.model.n} dofs); "
           + (f"resuming {args.resume}" if args.resume else f"{param} {start:g} -> {stop:g}")
           + f"; saved to {out} after every point", flush=True)
     print(BRANCH_HEADER.replace("         Re", f"{param:>11}"), flush=True)
-    bar = tqdm(desc="continuation", unit="pt", file=sys.stderr, leave=False,
-               disable=not sys.stderr.isatty())
-    seen = {"n": 0}
-
-    def progress(branch):
-        labels = branch_labels(branch)
-        for i in range(seen["n"], len(branch)):
-            tqdm.write(_branch_row(branch, i, labels[i]))
-        seen["n"] = len(branch)
-        bar.update(1)
-        bar.set_postfix(re=f"{branch.params[-1]:.4f}", folds=len(branch.folds))
-
+    rows = _BranchRows(param)
     stability = None
-    _check_eigen_args(args)
     if args.stability:
         stability = {"nev": args.nev, "band": _band(args.band), "backend": args.backend}
-    branch = trace_branch(ch, par, start, stop, ds=args.ds, out=out,
-                          resume=args.resume, callback=progress, store_states=args.store,
-                          log=lambda m: print(m, file=sys.stderr), stability=stability,
-                          param=param, branch=args.branch if param != "re" else None)
-    bar.close()
-    if seen["n"] == 0:                      # resumed a finished branch: show it all
-        progress(branch)
+    with failure_names(lambda: f"continuation in {param} {rows.where()}",
+                       lambda: _branch_saved(out, None if args.resume else t0)):
+        branch = trace_branch(ch, par, start, stop, ds=args.ds, out=out,
+                              resume=args.resume, callback=rows, store_states=args.store,
+                              log=note, stability=stability, param=param,
+                              branch=args.branch if param != "re" else None)
+    rows(branch)                      # a resumed finished branch: all of it
     summary = branch_summary(branch)
     print(f"stopped: {branch.stop_reason}")
     for sp in summary["special_points"]:
@@ -252,54 +371,19 @@ def run_branch(args):
           f"({st['factorizations_per_step']:.2f} per step), {st.get('wall_time', 0):.1f} s")
     if args.json:
         write_json(args.json, summary)
+    _check_finished(branch, param, stop, out)
     return 0
 
 
 def run_plot(args):
     from .plotting import plot_file
-    path = plot_file(args.file, args.out)
+    if not os.path.isfile(args.file):
+        raise ParameterError(f"plot: no such file {args.file}")
+    try:
+        path = plot_file(args.file, args.out)
+    except Exception as err:        # unreadable file, another kind of file, bad --out
+        why = "not a numpy .npz file" if "pickled" in str(err) else first_line(err)[:160]
+        raise ParameterError(f"plot: cannot plot {args.file} (a branch file, cycle checkpoint or "
+                             f"curves file is needed): {type(err).__name__}: {why}") from None
     print(f"wrote {path}")
-    return 0
-
-
-def run_cycle(args):
-    from tqdm import tqdm
-    from .cycles import run_cycle as integrate_cycle
-    if args.resume is None and args.re is None:
-        raise ParameterError("cycle needs --re (or --resume FILE)")
-    if args.resume is not None:
-        meta = json.loads(open(f"{args.resume}.meta.json").read())
-        p = meta["params"]
-        par = parameters_from_info(p)
-        ch = Channel(check_level(meta["mesh"]))
-    else:
-        par = _params_from(args)
-        if args.branch not in ("upper", "lower"):
-            raise ParameterError(f"branch must be upper or lower (got {args.branch!r})")
-        ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
-    bar = tqdm(desc="time steps", unit="step", file=sys.stderr, disable=not sys.stderr.isatty())
-
-    def progress(info):
-        bar.update(1)
-        bar.set_postfix(t=f"{info['t']:.3f}")
-
-    summary, result = integrate_cycle(ch, par, branch=args.branch, start=args.start, dt=args.dt,
-                                      periods=args.periods, t_end=args.t_end, out=args.out,
-                                      resume=args.resume, callback=progress,
-                                      log=lambda m: print(m, file=sys.stderr))
-    bar.close()
-    s = summary
-    rows = [("state", s["state"]), ("stop reason", s["stop_reason"]), ("cycles", s["cycles"]),
-            ("period", s["period"]), ("amplitude of p_mid", s["amplitude_p_mid"]),
-            ("mean p_mid", s["mean_p_mid"]),
-            ("steady p_mid", s["steady_p_mid"]), ("final p_mid", ch.observables(result.U)["p_mid"]),
-            ("steps", s["steps"]), ("dt", s["dt"])]
-    for kind in ("steady", "average", "excess"):
-        for k, v in s["energy"].get(kind, {}).items():
-            rows.append((f"{k} ({kind})", v))
-    rows += [("time per step s", s["timing"]["per_step_s"]), ("total s", s["timing"]["total_s"])]
-    _print_table(f"unsteady run, Re = {par.re:g}, c_lambda = {par.c_lambda:g}, {s['branch']} branch, "
-                 f"start {s['start']}, mesh {ch.level}", [r for r in rows if r[1] is not None])
-    if args.json:
-        write_json(args.json, s)
     return 0

@@ -1,15 +1,21 @@
 """The `bifurc foldcurve` and `bifurc neutral` subcommands (curves in the Re-c_lambda plane).
 
     bifurc foldcurve --c-lambda-start A --c-lambda-stop B [--re-start R0 --re-stop R1]
-                     [--mesh L] [--outlet O] [--out F.json] [--json F]
+                     [--stop-at-cusp] [MODEL OPTIONS] [--out F.json] [--json F]
     bifurc neutral --c-lambda C --re-start A --re-stop B [--branch lower|upper]
-                   [--c-lambda-range LO,HI] [--re-max R] [--mesh L] [--out F.json] [--json F]
+                   [--c-lambda-range LO,HI] [--re-max R] [--band W,N] [--nev K]
+                   [MODEL OPTIONS] [--out F.json] [--json F]
     bifurc foldcurve --resume F.json      (or bifurc neutral --resume F.json)
+
+MODEL OPTIONS are those of every command (bifurc.cli._model_args): --p-e, --law, --outlet,
+--wall-mass, --wall-damping, --mesh.
 
 The curves file F.json (default foldcurve.json / neutral.json) records the command's
 arguments (parameters, mesh, outlet) from the start and the results at the end; the trace
 and each curve are checkpointed after every point in F_trace.npz, F_0.npz, F_1.npz, ...
-A killed run continues with --resume F.json. One progress line per curve point on stdout.
+(with the borders of the bordered matrices beside them, F_0.borders.npz, ...). A killed
+run continues with --resume F.json. One progress line per curve point on stdout (point,
+Newton iterations, LUs, seconds), flushed also when stdout is a file or a pipe.
 
 add_curve_commands(sub) registers both on the subparsers object of bifurc.cli.
 JSON: {"curves": [{kind, points: [{re, c_lambda, ...}], stop_reason, statistics}],
@@ -27,55 +33,83 @@ from .storage import write_json
 __all__ = ["add_curve_commands", "run_foldcurve", "run_neutral"]
 
 
-def _model_options(p):
-    p.add_argument("--p-e", type=float, default=1.95, help="external pressure (finite; default 1.95)")
-    p.add_argument("--law", default="new", help="constitutive law: new (default) or old")
-    p.add_argument("--outlet", default="parallel", help="outlet condition: parallel (default) or traction-free")
-    p.add_argument("--mesh", default="coarse", help="mesh level: coarse (default), medium or fine")
+def _model_options(p, trace_c_lambda):
+    """The model options every command takes (bifurc.cli._model_args: p_e, law, outlet, wall
+    mass and damping, mesh, json), then the curves file options. trace_c_lambda: --c-lambda
+    is the c_lambda of the Re trace (neutral; required, so no default) or not an option of
+    the command (foldcurve, which has --c-lambda-start/--c-lambda-stop)."""
+    from .cli import _model_args
+    _model_args(p, re_required=False)
+    p.set_defaults(c_lambda=None)
+    import argparse
+    for action in p._actions:
+        if action.dest == "c_lambda":
+            action.help = "c_lambda of the Re trace (> 0)" if trace_c_lambda else argparse.SUPPRESS
     p.add_argument("--out", metavar="FILE", help="curves file (JSON; checkpoints FILE-stem_trace.npz, "
                    "_0.npz, ...; default foldcurve.json or neutral.json)")
     p.add_argument("--resume", metavar="FILE", help="continue the run of the curves file FILE")
-    p.add_argument("--json", metavar="FILE", help="also write the results to FILE as JSON")
 
 
 def add_curve_commands(sub):
     """Register foldcurve and neutral on argparse subparsers (bifurc.cli build_parser)."""
     p = sub.add_parser("foldcurve", help="limit-point curves in (Re, c_lambda) and their cusp")
     p.add_argument("--c-lambda-start", type=float, help="c_lambda of the Re trace (> 0)")
+    p.add_argument("--stop-at-cusp", action="store_true", help="end the first curve just past "
+                   "its cusp instead of following it back to --c-lambda-start")
     p.add_argument("--c-lambda-stop", type=float, help="c_lambda where the curves end (> 0)")
     p.add_argument("--re-start", type=float, default=195.0, help="Re trace start (default 195)")
     p.add_argument("--re-stop", type=float, default=215.0, help="Re trace end, past both folds (default 215)")
     p.add_argument("--ds", type=float, default=20.0, help="first curve step, about c_lambda units (default 20)")
-    _model_options(p)
+    p.add_argument("--max-steps", type=int, default=400, help="accepted points per curve at most (default 400)")
+    _model_options(p, trace_c_lambda=False)
     p.set_defaults(run=run_foldcurve)
 
     p = sub.add_parser("neutral", help="neutral (Hopf) curves in (Re, c_lambda) from Hopf points on a branch")
-    p.add_argument("--c-lambda", type=float, help="c_lambda of the Re trace (> 0)")
     p.add_argument("--re-start", type=float, help="Re trace start (> 0)")
     p.add_argument("--re-stop", type=float, help="Re trace end (> 0)")
     p.add_argument("--branch", default="lower", help="lower (default) or upper")
     p.add_argument("--c-lambda-range", default="10,4000", help="LO,HI: c_lambda interval of the curves (default 10,4000)")
     p.add_argument("--re-max", type=float, default=1000.0, help="curves stop above this Re (default 1000)")
     p.add_argument("--ds", type=float, default=5.0, help="first curve step (default 5)")
+    p.add_argument("--max-steps", type=int, default=300, help="accepted points per curve at most (default 300)")
     p.add_argument("--backend", default=None, help="eigen solver of the trace: slepc or arpack "
                    "(default slepc if installed, else arpack)")
-    _model_options(p)
+    p.add_argument("--band", default="1.5,3", help="OMEGA_MAX,N: eigen targets i omega, omega in "
+                   "[0, OMEGA_MAX], of the trace's stability (default 1.5,3)")
+    p.add_argument("--nev", type=int, default=6, help="eigenvalues per target (default 6)")
+    _model_options(p, trace_c_lambda=True)
     p.set_defaults(run=run_neutral)
 
 
 def _params(args, c_lambda, re=200.0):
-    return make_parameters(re=re, c_lambda=c_lambda, p_e=args.p_e, law=args.law, outlet=args.outlet)
+    return make_parameters(re=re, c_lambda=c_lambda, p_e=args.p_e, law=args.law, outlet=args.outlet,
+                           wall_mass=args.wall_mass, wall_damping=args.wall_damping)
 
 
-_RUN_KEYS = {"foldcurve": ("c_lambda_start", "c_lambda_stop", "re_start", "re_stop", "ds"),
+def _max_steps(args):
+    if args.max_steps is None or args.max_steps < 1:
+        raise ParameterError(f"--max-steps must be >= 1 (got {args.max_steps!r})")
+    return int(args.max_steps)
+
+
+def _channel(args, par):
+    from .channel import Channel
+    return Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
+
+
+_RUN_KEYS = {"foldcurve": ("c_lambda_start", "c_lambda_stop", "re_start", "re_stop", "ds",
+                           "stop_at_cusp", "max_steps"),
              "neutral": ("c_lambda", "re_start", "re_stop", "branch", "c_lambda_range", "re_max",
-                         "ds", "backend")}
-_MODEL_KEYS = ("p_e", "law", "outlet", "mesh")
+                         "ds", "backend", "band", "nev", "max_steps")}
+_MODEL_KEYS = ("p_e", "law", "outlet", "wall_mass", "wall_damping", "mesh")
 
 
 def _start_run(args, command, required):
     """The curves file and checkpoint stem of this run: a new file recording the arguments,
     or (--resume) the arguments read back from the file."""
+    if command == "foldcurve" and getattr(args, "c_lambda", None) is not None:
+        raise ParameterError("foldcurve has no --c-lambda: the curves run from --c-lambda-start "
+                             "to --c-lambda-stop")
     if args.resume is not None:
         try:
             with open(args.resume) as f:
@@ -84,6 +118,11 @@ def _start_run(args, command, required):
             raise ParameterError(f"--resume: cannot read the curves file {args.resume}: {exc}") from None
         if record.get("command") != command:
             raise ParameterError(f"--resume: {args.resume} is not a `{command}` curves file")
+        # an option typed with --resume must agree with the file (bifurc.resume_check)
+        from .commands import _band
+        from .resume_check import refuse_contradictions
+        refuse_contradictions(args, record["arguments"],
+                              normalize={"c_lambda_range": _range, "band": _band})
         for key, value in record["arguments"].items():
             setattr(args, key, value)
         args.out = args.resume
@@ -102,15 +141,22 @@ def _start_run(args, command, required):
 
 
 def _progress(kind):
-    state = {"n": 0}
+    """One line per accepted curve point on stdout, flushed (so also into a file or a pipe):
+    the point, its Newton iterations, its LU factorisations (bifurc.curves keeps the running
+    count in the branch's statistics["curve_lu"]) and its wall time (the first point's
+    includes the trace)."""
+    import time
+    state = {"lu": 0, "t": time.perf_counter()}
 
     def callback(branch):
         i = len(branch) - 1
-        state["n"] += 1
+        now = time.perf_counter()
+        lu = branch.statistics.get("curve_lu", state["lu"])
         extra = f"  omega = {branch.observables['omega'][i]:.6f}" if "omega" in branch.observables else ""
         print(f"  {kind} point {i:4d}: c_lambda = {branch.params[i]:12.6f}  Re = "
-              f"{branch.observables['p1'][i]:12.6f}{extra}  newton {branch.newton_iterations[i]}",
-              flush=True)
+              f"{branch.observables['p1'][i]:12.6f}{extra}  newton {branch.newton_iterations[i]}"
+              f"  LU {lu - state['lu']}  {now - state['t']:.1f} s", flush=True)
+        state.update(lu=lu, t=now)
     return callback
 
 
@@ -122,6 +168,11 @@ def _report(result, kind, args):
         print(f"curve {i}: {len(pts)} points, c_lambda {pts[0]['c_lambda']:.6g} -> "
               f"{pts[-1]['c_lambda']:.6g}, Re {pts[0]['re']:.6f} -> {pts[-1]['re']:.6f}; "
               f"{c['stop_reason']}")
+        if pts and "omega" in pts[0]:
+            omegas = [q["omega"] for q in pts]
+            lowest = min(pts, key=lambda q: q["re"])
+            print(f"  omega {min(omegas):.6f} - {max(omegas):.6f}; lowest Re {lowest['re']:.6f} "
+                  f"at c_lambda {lowest['c_lambda']:.6g}")
     for sp in result["special_points"]:
         extra = f"  omega = {sp['omega']:.6f}" if "omega" in sp else ""
         print(f"  {sp['name']:12s} curve {sp['curve']}: c_lambda = {sp['c_lambda']:.6f}  "
@@ -151,16 +202,17 @@ def _finish(args, command, summary):
 
 
 def run_foldcurve(args):
-    from .channel import Channel
     from .curves import fold_curve_of_channel
     stem = _start_run(args, "foldcurve", ("c_lambda_start", "c_lambda_stop"))
     par = _params(args, args.c_lambda_start)
-    ch = Channel(check_level(args.mesh))
+    ch = _channel(args, par)
     print(f"fold curves, c_lambda {args.c_lambda_start:g} -> {args.c_lambda_stop:g}, p_e = {par.p_e:g}, "
           f"outlet = {par.outlet}, mesh = {ch.level} ({ch.model.n} dofs)")
     result = fold_curve_of_channel(ch, par, args.c_lambda_start, args.c_lambda_stop,
                                    re_start=args.re_start, re_stop=args.re_stop, ds=args.ds,
                                    callback=_progress("fold"), checkpoint=stem,
+                                   stop_at_cusp=bool(args.stop_at_cusp),
+                                   max_steps=_max_steps(args),
                                    log=lambda m: print(m, file=sys.stderr))
     print("one-parameter folds at c_lambda = %g: %s" % (args.c_lambda_start,
                                                          ", ".join(f"Re = {r:.6f}" for r in result["folds"])))
@@ -184,7 +236,7 @@ def _range(text):
 
 
 def run_neutral(args):
-    from .channel import Channel
+    from .commands import _band
     from .curves import neutral_curves
     stem = _start_run(args, "neutral", ("c_lambda", "re_start", "re_stop"))
     if args.branch not in ("lower", "upper"):
@@ -197,12 +249,14 @@ def run_neutral(args):
         except ImportError:
             backend = "arpack"
     par = _params(args, args.c_lambda, re=args.re_start)
-    ch = Channel(check_level(args.mesh))
+    band = _band(args.band)
+    ch = _channel(args, par)
     print(f"neutral curves from the {args.branch} branch at c_lambda = {args.c_lambda:g}, "
           f"Re {args.re_start:g} -> {args.re_stop:g}, mesh = {ch.level} ({ch.model.n} dofs)")
     result = neutral_curves(ch, par, args.c_lambda, args.re_start, args.re_stop, label=args.branch,
                             c_lambda_range=_range(args.c_lambda_range), re_max=args.re_max,
-                            ds=args.ds, stability={"nev": 6, "band": (1.5, 3), "backend": backend},
+                            ds=args.ds, max_steps=_max_steps(args),
+                            stability={"nev": args.nev, "band": band, "backend": backend},
                             callback=_progress("hopf"), log=lambda m: print(m, file=sys.stderr),
                             checkpoint=stem)
     print("Hopf points at c_lambda = %g: %s" % (args.c_lambda, ", ".join(

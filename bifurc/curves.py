@@ -50,6 +50,7 @@ class ChannelTwoParameters:
     def __init__(self, channel, par, beam_weight=1e4):
         self.channel, self.model, self.base = channel, channel.model, par
         self.one = ChannelProblem(channel, par, energy=False, beam_weight=beam_weight)
+        self.factorizations = 0         # every LU of the curves (real or complex)
 
     def par(self, p):
         return self.base.replace(re=p[0], c_lambda=p[1])
@@ -64,14 +65,26 @@ class ChannelTwoParameters:
         return self.model.dparam(u, self.par(p), self.names[i])
 
     def mass(self, u, p):
-        return self.model.mass(u)
+        # with the parameters: wall damping and wall mass enter B (solvers/wall.py)
+        return self.model.mass(u, self.par(p))
 
     def mass_derivative(self, u, p, v):
         par = self.par(p)
         return self.model.jacobian(u, par, Udot=v) - self.model.jacobian(u, par)
 
     def factorize(self, A):
+        self.factorizations += 1
         return self.one.factorize(A)
+
+    def counting(self, callback):
+        """callback(branch) with branch.statistics["curve_lu"] = LUs so far (progress)."""
+        if callback is None:
+            return None
+
+        def with_count(branch):
+            branch.statistics["curve_lu"] = self.factorizations
+            callback(branch)
+        return with_count
 
     def inner_weights(self):
         return self.one.inner_weights()
@@ -126,6 +139,20 @@ def _finished(path):
     return branch if not branch.stop_reason.startswith("interrupted") else False
 
 
+def _failed(path, exc, log):
+    """The saved part of a curve whose run raised `exc` (not an interrupt), marked failed so
+    that a resumed run does not try it again; re-raises when nothing was saved."""
+    from continuation import Branch
+    if path is None or not os.path.exists(path):
+        raise exc
+    branch = Branch.load(path)
+    branch.stop_reason = f"failed: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
+    branch.save(path)
+    if log:
+        log(f"curve {path}: {branch.stop_reason}")
+    return branch
+
+
 def _resume_point(path, n):
     """(u, p1, p2, extra) of the last accepted point of a saved curve of n-dof states."""
     from continuation import Branch
@@ -136,7 +163,7 @@ def _resume_point(path, n):
 
 def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=195.0,
                           re_stop=215.0, ds=20.0, max_steps=400, callback=None, log=None,
-                          trace_ds=0.5, checkpoint=None):
+                          trace_ds=0.5, checkpoint=None, stop_at_cusp=False):
     """Fold curves from c_lambda_start towards c_lambda_stop.
 
     Traces the steady branch in Re (re_start -> re_stop, both folds inside) at c_lambda =
@@ -147,7 +174,8 @@ def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=
     curves (Branch list), special_points, lu and timing per accepted point.
     checkpoint: a path stem; the trace and every curve are saved after each point to
     checkpoint_paths(stem), and files already there are continued (a killed run called
-    again with the same arguments and stem loses nothing).
+    again with the same arguments and stem loses nothing). stop_at_cusp: the first curve
+    ends just past its cusp (continuation.codim2.StopPast) instead of coming back.
     """
     from .branches import trace_branch
     for name, value in (("c_lambda_start", c_lambda_start), ("c_lambda_stop", c_lambda_stop)):
@@ -171,27 +199,28 @@ def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=
     # the far end of the curve must be able to stop on c_lambda_start: bound just outside it
     lo_bound, hi_bound = (lo - 1e-9, hi) if direction > 0 else (lo, hi + 1e-9)
     state_weight, re_weight = fold_curve_weights(problem, folds[0], folds[1], float(c_lambda_start))
+    callback = problem.counting(callback)
     curves, remaining = [], list(folds)
     t_curves = time.perf_counter()
     while remaining:
         fold = remaining.pop(0)
         path = curve_path(len(curves))
-        done = _finished(path)
-        if done:
-            branch = done
-        elif done is False:                  # an interrupted curve goes on from its file
+        done = branch = _finished(path)
+        common = dict(null_vector=fold.data.get("null_vector"),
+                      adjoint_vector=fold.data.get("adjoint_vector"), p1_weight=re_weight,
+                      state_weight=state_weight, spectrum=False, callback=callback,
+                      stop_after=("cusp",) if stop_at_cusp else ())
+        if done is False:                    # an interrupted curve goes on from its file,
+            # with the borders saved beside it (continuation.codim2.borders_path)
             u, re, c, _ = _resume_point(path, fold.state.size)
-            branch, _ = fold_curve(problem, u, re, c, None, p1_weight=re_weight,
-                                   state_weight=state_weight, spectrum=False,
-                                   callback=callback, resume=path)
-        else:
+            branch, _ = fold_curve(problem, u, re, c, None, resume=path, **common)
+        elif not done:
             prm = _curve_parameters(lo_bound, hi_bound, direction, ds, max_steps, None, path)
             branch, _ = fold_curve(problem, fold.state, fold.param, float(c_lambda_start), prm,
-                                   null_vector=fold.data.get("null_vector"),
-                                   adjoint_vector=fold.data.get("adjoint_vector"),
-                                   p1_weight=re_weight, state_weight=state_weight,
-                                   spectrum=False, callback=callback)
+                                   **common)
         curves.append(branch)
+        if stop_at_cusp:
+            break
         end_re = branch.observables["p1"][-1]
         back = abs(branch.params[-1] - c_lambda_start) < 1e-6 and len(branch) > 2
         # the curve came back to c_lambda_start on another fold: that one is traced too
@@ -203,9 +232,12 @@ def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=
     # where the curves cross c_lambda_start: they must pass through the trace's folds
     crossings = [b.observables["p1"][i] for b in curves for i, c in enumerate(b.params)
                  if abs(c - c_lambda_start) <= 1e-6 * max(1.0, abs(c_lambda_start))]
+    # (a curve stopped at the cusp crosses c_lambda_start at its first fold only)
+    gap = abs(folds[0].param - folds[1].param)
     fold_check = [{"re": f.param, "curve_re": min(crossings, key=lambda r: abs(r - f.param)),
                    "difference": min(abs(r - f.param) for r in crossings)}
                   for f in folds] if crossings else []
+    fold_check = [row for row in fold_check if row["difference"] < 0.5 * gap]
     return {"folds": [f.param for f in folds], "trace": trace, "curves": curves,
             "weights": {"state": state_weight, "re": re_weight}, "fold_check": fold_check,
             "special_points": specials, "accepted_points": points, "lu": lus,
@@ -249,6 +281,7 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
             trace.save(trace_path)
     hopfs = [sp for sp in trace.special_points if sp.kind == "hopf" and sp.state is not None]
     problem = ChannelTwoParameters(channel, base)
+    callback = problem.counting(callback)
     curves, t_curves = [], time.perf_counter()
     for h in hopfs:
         for direction in (-1, 1):
@@ -258,16 +291,20 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
             done = _finished(path)
             weights = dict(p1_weight=1.0, omega_weight=1e4, state_weight=1e4, spectrum=False,
                            callback=callback)
-            if done:
-                branch = done
-            elif done is False:              # an interrupted curve goes on from its file
-                u, re, c, extra = _resume_point(path, h.state.size)
-                branch, _ = hopf_curve(problem, u, re, c, float(extra[0]), None, resume=path,
-                                       **weights)
-            else:
-                prm = _curve_parameters(lo, hi, direction, ds, max_steps, (1e-3, re_max), path)
-                branch, _ = hopf_curve(problem, h.state, h.param, float(c_lambda),
-                                       abs(h.data["omega"]), prm, **weights)
+            try:
+                if done:
+                    branch = done
+                elif done is False:              # an interrupted curve goes on from its file
+                    u, re, c, extra = _resume_point(path, h.state.size)
+                    branch, _ = hopf_curve(problem, u, re, c, float(extra[0]), None,
+                                           resume=path, **weights)
+                else:
+                    prm = _curve_parameters(lo, hi, direction, ds, max_steps, (1e-3, re_max),
+                                            path)
+                    branch, _ = hopf_curve(problem, h.state, h.param, float(c_lambda),
+                                           abs(h.data["omega"]), prm, **weights)
+            except Exception as exc:             # a numerical failure ends this curve only
+                branch = _failed(path, exc, log)
             curves.append(branch)
     elapsed = time.perf_counter() - t_curves
     points = sum(b.statistics["accepted_steps"] for b in curves)

@@ -103,9 +103,13 @@ def period_average(t, y, a, b):
 class SaturationTest:
     """stop(t, U, series) for the integrator: limit cycle, decay, or the period limit."""
 
-    def __init__(self, ref, sat_tol=1e-3, decay_ratio=1e-3, periods=None, min_cycles=3):
+    def __init__(self, ref, sat_tol=1e-3, decay_ratio=1e-3, periods=None, min_cycles=3,
+                 on_period=None):
+        """on_period(k, cycle, t): called once for each completed cycle k = 1, 2, ... (the
+        oscillation() entry), seen at time t (progress lines of the CLI)."""
         self.ref, self.sat_tol, self.decay_ratio = ref, sat_tol, decay_ratio
         self.periods, self.min_cycles, self._checked = periods, min_cycles, 0
+        self.on_period, self._reported = on_period, 0
 
     def __call__(self, t, U, series):
         n = len(series["t"])
@@ -113,6 +117,10 @@ class SaturationTest:
             return None
         self._checked = n
         cyc = oscillation(series["t"], series["p_mid"], self.ref)
+        if self.on_period is not None:
+            for k in range(self._reported, len(cyc)):
+                self.on_period(k + 1, cyc[k], t)
+            self._reported = len(cyc)
         if self.periods is not None and len(cyc) >= self.periods:
             return "periods"
         if len(cyc) >= self.min_cycles:
@@ -145,13 +153,33 @@ def start_state(channel, par, branch, start, amplitude=1e-3, band=(1.5, 3), log=
     return U0 + amplitude / max(beam, 1e-300) * phi, U0
 
 
+def load_checkpoint_meta(path):
+    """The settings of the cycle checkpoint `path` (its path.meta.json), or ParameterError
+    saying why the file is not one."""
+    if not os.path.exists(path):
+        raise ParameterError(f"--resume: no such file {path}")
+    try:
+        with open(f"{path}.meta.json") as f:
+            meta = json.load(f)
+        for key in ("mesh", "params", "branch", "start", "dt", "periods", "t_end", "steady"):
+            meta[key]
+    except FileNotFoundError:
+        raise ParameterError(f"--resume: {path} is not a cycle checkpoint of `bifurc cycle` "
+                             f"({path}.meta.json is missing)") from None
+    except (OSError, ValueError, KeyError, TypeError) as err:
+        raise ParameterError(f"--resume: {path}.meta.json is not the settings file of a cycle "
+                             f"checkpoint ({type(err).__name__}: {err})") from None
+    return meta
+
+
 def run_cycle(channel, par, branch="upper", start="perturb", dt=0.01, periods=None, t_end=None,
-              out=None, resume=None, callback=None, sat_tol=1e-3, checkpoint_every=50, log=None):
+              out=None, resume=None, callback=None, sat_tol=1e-3, checkpoint_every=50, log=None,
+              on_period=None):
     """Integrate from the perturbed steady state; returns a summary dict (see cycle_summary)
     and the TimeResult.  The run is checkpointed in `out` (npz) with its settings in
-    `out`.meta.json, and resumes from them with resume=out."""
+    `out`.meta.json, and resumes from them with resume=out.  on_period: see SaturationTest."""
     if resume is not None:
-        meta = json.loads(open(f"{resume}.meta.json").read())
+        meta = load_checkpoint_meta(resume)
         out = resume
     else:
         check_positive("dt", dt)
@@ -173,7 +201,8 @@ def run_cycle(channel, par, branch="upper", start="perturb", dt=0.01, periods=No
         with open(f"{out}.meta.json", "w") as f:
             json.dump(meta, f, indent=2)
     dae = ChannelDAE(channel, par)
-    stop = SaturationTest(meta["steady"]["observables"]["p_mid"], sat_tol, periods=meta["periods"])
+    stop = SaturationTest(meta["steady"]["observables"]["p_mid"], sat_tol, periods=meta["periods"],
+                          on_period=on_period)
     horizon = meta["t_end"] if meta["t_end"] is not None else 1e9
     t0 = time.perf_counter()
     kwargs = dict(t_end=horizon, dt=meta["dt"], checkpoint=out, checkpoint_every=checkpoint_every,
@@ -211,3 +240,91 @@ def cycle_summary(meta, series, stats, stop_reason, seconds, channel=None):
         out["energy"]["excess"] = {k: avg[k] - out["energy"]["steady"][k] for k in avg}
         out["imbalance_consistent_max"] = float(np.nanmax(np.abs(series["imbalance_consistent"])))
     return out
+
+
+# ---- the `bifurc cycle` command
+
+def _cycle_saved(path, started):
+    """What the cycle checkpoint at `path` holds, for a failure message."""
+    try:
+        if not started or not os.path.isfile(path):
+            return "nothing was saved"
+        with np.load(path, allow_pickle=False) as z:
+            t, steps = float(z["ts"][-1]), json.loads(str(z["stats"]))["steps"]
+    except Exception:
+        return "nothing was saved"
+    return (f"the {steps} steps computed (t = 0 ... {t:.6g}) are saved in {path} "
+            f"(resume with --resume {path})")
+
+
+def cycle_command(args):
+    """`bifurc cycle` (arguments in cli.py): checks, --resume refusals, one progress line per
+    period on stderr, a failure message naming the checkpoint."""
+    from .channel import Channel
+    from .commands import _params_from, _print_table, failure_names, note
+    from .params import check_level, parameters_from_info
+    from .resume_check import cycle_record, refuse_contradictions
+    from .storage import write_json
+    integrate_cycle = run_cycle
+    if args.resume is not None:
+        meta = load_checkpoint_meta(args.resume)
+        refuse_contradictions(args, cycle_record(meta))
+        par = parameters_from_info(meta["params"])
+        ch = Channel(check_level(meta["mesh"]), wall_inertia=par.wall_mass > 0)
+        branch, out = meta["branch"], args.resume
+    else:
+        if args.re is None:
+            raise ParameterError("cycle needs --re (or --resume FILE)")
+        par = _params_from(args)
+        if args.branch not in ("upper", "lower"):
+            raise ParameterError(f"branch must be upper or lower (got {args.branch!r})")
+        if args.start not in ("perturb", "hopf"):
+            raise ParameterError(f"start must be perturb or hopf (got {args.start!r})")
+        check_positive("dt", args.dt)
+        if args.periods is None and args.t_end is None:
+            raise ParameterError("cycle needs --periods N (>= 1) or --t-end T (> 0)")
+        if args.periods is not None and args.periods < 1:
+            raise ParameterError(f"periods must be >= 1 (got {args.periods})")
+        if args.t_end is not None:
+            check_positive("t_end", args.t_end)
+        ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
+        branch, out = args.branch, args.out or "cycle.npz"
+    state = {"t": 0.0, "steps": 0, "line": time.perf_counter(), "started": args.resume is not None}
+
+    def step(info):
+        if "stepping" not in state:                     # the clock starts at the first step
+            state.update(stepping=True, line=time.perf_counter())
+        state.update(t=info["t"], steps=info["steps"], started=True)
+        if time.perf_counter() - state["line"] > 30:    # no period for 30 s: say where it is
+            state["line"] = time.perf_counter()
+            note(f"  t = {info['t']:.4f}, {info['steps']} steps, no new period yet")
+
+    def period(k, cycle, t):
+        state["line"] = time.perf_counter()
+        note(f"  period {k}: T = {cycle['period']:.5f}, amplitude of p_mid {cycle['amplitude']:.4e}, "
+             f"mean {cycle['mean']:.6f} (t = {t:.4f}, {state['steps']} steps)")
+
+    where = f"Re = {par.re:g}, c_lambda = {par.c_lambda:g}, {branch} branch, mesh {ch.level}"
+    with failure_names(lambda: (f"time integration at t = {state['t']:.6g} ({where})" if state["started"]
+                                else f"start state of the cycle ({where})"),
+                       lambda: _cycle_saved(out, state["started"])):
+        summary, result = integrate_cycle(ch, par, branch=args.branch, start=args.start, dt=args.dt,
+                                          periods=args.periods, t_end=args.t_end, out=out,
+                                          resume=args.resume, callback=step, log=note,
+                                          on_period=period)
+    s = summary
+    rows = [("state", s["state"]), ("stop reason", s["stop_reason"]), ("cycles", s["cycles"]),
+            ("period", s["period"]), ("amplitude of p_mid", s["amplitude_p_mid"]),
+            ("mean p_mid", s["mean_p_mid"]),
+            ("steady p_mid", s["steady_p_mid"]), ("final p_mid", ch.observables(result.U)["p_mid"]),
+            ("steps", s["steps"]), ("dt", s["dt"])]
+    for kind in ("steady", "average", "excess"):
+        for k, v in s["energy"].get(kind, {}).items():
+            rows.append((f"{k} ({kind})", v))
+    rows += [("time per step s", s["timing"]["per_step_s"]), ("total s", s["timing"]["total_s"]),
+             ("checkpoint", out)]
+    _print_table(f"unsteady run, Re = {par.re:g}, c_lambda = {par.c_lambda:g}, {s['branch']} branch, "
+                 f"start {s['start']}, mesh {ch.level}", [r for r in rows if r[1] is not None])
+    if args.json:
+        write_json(args.json, s)
+    return 0

@@ -1,13 +1,17 @@
 """`bifurc orbit`: a limit cycle of the channel converged as a periodic orbit (solvers/orbits.py).
 
-    bifurc orbit --re RE --c-lambda CL [--branch lower] [--from-hopf] [--continue-to RE2]
-                 [--steps N] [--amplitude A] [--mesh L] [--out F] [--json F]
+    bifurc orbit --re RE --c-lambda CL [--branch lower] [--from-hopf] [--continue-to RE2] [--ds DS]
+                 [--steps N] [--amplitude A] [--omega W] [--mesh L] [--out F] [--json F]
 
 The steady state at RE on the branch and its leading complex eigenpair (ARPACK, band
---band) give the start: with --from-hopf the cycle of amplitude A along the eigenvector is
+--band; with --omega the pair nearest i W) give the start: with --from-hopf the cycle of amplitude A along the eigenvector is
 solved with Re free (and again at A/2: the amplitude law Re - Re_0 = a A^2 and the radial
 multiplier give the criticality); without it, the guess U + A Re(phi), T = 2 pi / omega is
-solved at fixed RE.  --continue-to continues the cycle family in Re.  Units: all dimensionless.
+solved at fixed RE.  --continue-to continues the cycle family in Re (first step --ds).  Every
+converged orbit gets a row: Re, T, p_mid mean and amplitude, leading multipliers, and the
+period averages of the energy rates with their excess over the steady state at the same Re
+(bifurc.orbits.orbit_energy); --json and --out are rewritten after each orbit.  Units: all
+dimensionless.
 """
 from __future__ import annotations
 
@@ -32,28 +36,60 @@ def add_orbit_command(sub):
     p.add_argument("--amplitude", type=float, default=0.05, help="start amplitude along the unit "
                    "eigenvector (> 0; default 0.05)")
     p.add_argument("--tol", type=float, default=1e-8, help="tolerance on max|Phi(U0) - U0| (default 1e-8)")
+    p.add_argument("--ds", type=float, default=1.0, help="first arclength step of the family (> 0; "
+                   "about the first step in Re; up to 4 ds later; default 1)")
+    p.add_argument("--grow-to", type=float, metavar="A_MAX", help="after the Hopf start, cycles at "
+                   "amplitudes 2A, 4A, ... up to A_MAX (Re free) before the family in Re (> amplitude)")
+    p.add_argument("--from-orbit", metavar="FILE", help="instead of the Hopf start, continue from the "
+                   "first orbit of FILE (an --out file of a --from-hopf run at the same settings)")
+    p.add_argument("--omega", type=float, help="start from the complex eigenvalue whose imaginary part "
+                   "is nearest OMEGA (> 0; default: the one with the largest real part)")
     p.add_argument("--band", default="2,5", help="OMEGA_MAX,N eigenvalue targets (default 2,5)")
-    p.add_argument("--out", metavar="FILE", help="orbit file (npz: states, times, p_mid, multipliers)")
+    p.add_argument("--out", metavar="FILE", help="orbit file (npz, kind orbit: per orbit the traces over "
+                   "one period, wall samples, multipliers; `bifurc plot FILE`), rewritten after every orbit")
     _model_args(p)
     p.set_defaults(run=run_orbit)
     return p
 
 
-def _print_orbit(label, s):
-    mu = ", ".join(f"{m['real']:+.5f}{m['imag']:+.5f}i" for m in s["multipliers"][:4])
-    print(f"  {label}: Re = {s['p']:.6g}, T = {s['T']:.6f}, p_mid = {s['p_mid_mean']:.6f} "
-          f"+- {s['p_mid_amplitude']:.3e}, |mu_1 - 1| = {s['trivial_error']:.1e}, "
-          f"{'stable' if s['stable'] else 'unstable'}")
-    print(f"    multipliers: {mu}")
-    print(f"    cost: {s['lu_equivalents']} LU, {s['solves']} solves, {s['gmres_iterations']} GMRES "
-          f"iterations, {s['newton_iterations']} Newton ({s['seconds']:.1f} s)")
+def _mu_text(row, k=4):
+    return ", ".join(f"{m['real']:+.5f}{m['imag']:+.5f}i" for m in row["multipliers"][:k])
+
+
+def _print_orbit(row):
+    e = row["energy"]
+    print(f"  {row['kind']}: Re = {row['p']:.6f}, T = {row['T']:.6f}, p_mid = {row['p_mid_mean']:.6f} "
+          f"+- {row['p_mid_amplitude']:.4e} (steady {row['steady_p_mid']:.6f}), |mu_1 - 1| = "
+          f"{row['trivial_error']:.1e}, {'stable' if row['stable'] else 'unstable'}", flush=True)
+    print(f"    multipliers: {_mu_text(row)}")
+    print(f"    energy averages P {e['average']['P']:.6f} F {e['average']['F']:.6f} D {e['average']['D']:.6f}; "
+          f"excess P {e['excess']['P']:+.4e} F {e['excess']['F']:+.4e} D {e['excess']['D']:+.4e}; "
+          f"balance of averages {e['average_balance']:+.1e}")
+    c = row["cost"]
+    if c is not None:
+        print(f"    cost: {c['lu_equivalents']} LU, {c['solves']} solves, {c['gmres_iterations']} GMRES "
+              f"iterations, {c['period_maps']} period maps ({c['seconds']:.1f} s)", flush=True)
+
+
+def _print_table(rows):
+    print(f"{'Re':>11} {'T':>9} {'amp p_mid':>10} {'|mu2|':>8} {'mu2':>19} {'mu3':>19} {'stable':>6} "
+          f"{'excess P':>11} {'excess F':>11} {'excess D':>11}")
+    for r in rows:
+        mu = [m for m in r["multipliers"] if abs(complex(m["real"], m["imag"]) - 1) > r["trivial_error"]]
+        txt = [f"{m['real']:+.5f}{m['imag']:+.5f}i" for m in mu[:2]] + ["", ""]
+        x = r["energy"]["excess"]
+        print(f"{r['p']:11.5f} {r['T']:9.5f} {r['p_mid_amplitude']:10.4e} {mu[0]['abs'] if mu else float('nan'):8.5f} "
+              f"{txt[0]:>19} {txt[1]:>19} {str(r['stable']):>6} {x['P']:+11.4e} {x['F']:+11.4e} {x['D']:+11.4e}")
 
 
 def run_orbit(args):
+    from solvers.orbits import OrbitStats, Trajectory
     from .channel import Channel
     from .commands import _band, _params_from, write_json
+    from .cycles import ChannelDAE
     from .orbits import (ChannelOrbitProblem, channel_cycle_from_hopf, channel_family, channel_orbit,
-                         hopf_point_from_spectrum, orbit_summary, save_orbit)
+                         describe_orbit, grow_from_hopf, hopf_point_from_spectrum, measure_lu, orbit_cost,
+                         save_orbits, steady_near)
     from .problem import ChannelProblem
     from .reach import steady_at
     from .stability import spectrum
@@ -63,55 +99,120 @@ def run_orbit(args):
         raise ParameterError(f"amplitude must be > 0 (got {args.amplitude})")
     if args.continue_to is not None and not args.continue_to > 0:
         raise ParameterError(f"continue-to must be > 0 (got {args.continue_to})")
+    if not args.ds > 0:
+        raise ParameterError(f"ds must be > 0 (got {args.ds})")
+    if args.grow_to is not None and not args.grow_to > args.amplitude:
+        raise ParameterError(f"grow-to must be > amplitude = {args.amplitude} (got {args.grow_to})")
+    if args.omega is not None and not args.omega > 0:
+        raise ParameterError(f"omega must be > 0 (got {args.omega})")
     par = _params_from(args)
-    ch = Channel(check_level(args.mesh))
+    ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
     log = lambda m: print(m, file=sys.stderr)
     U, label, _ = steady_at(ch, par, args.branch, log=log)
     sp = spectrum(ChannelProblem(ch, par), U, par.re, band=_band(args.band), backend="arpack")
     problem = ChannelOrbitProblem(ch, par)
-    hopf, lam = hopf_point_from_spectrum(U, par.re, sp)
+    hopf, lam = hopf_point_from_spectrum(U, par.re, sp, args.omega)
+    lu = measure_lu(problem, U, par.re, args.steps)
     print(f"periodic orbit, {label} branch, Re = {par.re:g}, c_lambda = {par.c_lambda:g}, mesh {ch.level} "
           f"({ch.model.n} dofs), {args.steps} BDF2 steps per period")
     print(f"  leading complex eigenvalue {lam.real:+.6f} {lam.imag:+.6f}i (T = 2 pi / omega = "
-          f"{2 * np.pi / lam.imag:.5f})")
+          f"{2 * np.pi / lam.imag:.5f}); one LU of the step matrix {lu['lu_seconds']:.2f} s, one solve "
+          f"{lu['solve_seconds']:.3f} s")
     out = {"params": ch.params_info(par), "mesh": ch.mesh_info(), "branch": label,
-           "eigenvalue": [float(lam.real), float(lam.imag)], "steps": args.steps}
-    t0 = time.perf_counter()
+           "eigenvalue": [float(lam.real), float(lam.imag)], "steps": args.steps, "lu": lu, "orbits": []}
+    rows, series, U0s, walls, steady = out["orbits"], [], [], [], [U]
+
+    def record(traj, multipliers, kind, cost):
+        parp = problem.par(traj.p)
+        steady.append(steady_near(ch, parp, steady[-1]))
+        row, s = describe_orbit(ch, parp, traj, multipliers, steady[-1])
+        row.update(kind=kind, cost=cost)
+        rows.append(row)
+        series.append(s)
+        U0s.append(traj.states[0])
+        walls.append(ChannelDAE(ch, parp).wall(steady[-1]))
+        _print_orbit(row)
+        if args.out:
+            save_orbits(args.out, ch, rows, series, U0s, walls, out)
+        if args.json:
+            write_json(args.json, out)
 
     def progress(info):
         print(f"  Newton {info['iteration']}: max|Phi - U0| = {info['residual']:.3e}, T = {info['T']:.6f}, "
               f"Re = {info['p']:.6g}, {info['gmres']} GMRES iterations so far", file=sys.stderr, flush=True)
-    if args.from_hopf:
+    t0 = time.perf_counter()
+    points, orbit = None, None
+    if args.from_orbit:
+        import json
+        from types import SimpleNamespace
+        with np.load(args.from_orbit, allow_pickle=False) as f:
+            meta, U_file, T_file = json.loads(str(f["meta"])), f["U0"][0], float(f["T"][0])
+        if "hopf_start" not in meta or meta["steps"] != args.steps:
+            raise ParameterError(f"from-orbit: {args.from_orbit} is not a --from-hopf run with "
+                                 f"--steps {args.steps}")
+        hs = meta["hopf_start"]
+        out["hopf_start"] = {**hs, "file": args.from_orbit}
+        points = list(zip(hs["amplitudes"][::-1], hs["re"][::-1]))
+        orbit = SimpleNamespace(U0=U_file, T=T_file, p=hs["re"][0])
+        print(f"  from {args.from_orbit}: Re = {orbit.p:.6f}, T = {T_file:.6f}, amplitude {points[-1][0]:g}; "
+              f"Hopf start {hs['criticality']}, Re_0 = {hs['re_hopf_estimate']:.6g}")
+    elif args.from_hopf:
         start, _, seconds = channel_cycle_from_hopf(problem, U, par.re, sp, N=args.steps,
-                                                    amplitude=args.amplitude, tol=args.tol, callback=progress)
+                                                    amplitude=args.amplitude, tol=args.tol, omega=args.omega,
+                                                    callback=progress)
         orbit = start.orbit
         out["hopf_start"] = {"amplitudes": list(start.amplitudes), "re": list(start.parameters),
                              "law": start.law, "re_hopf_estimate": start.hopf_estimate,
-                             "radial_multiplier": start.radial_multiplier, "criticality": start.criticality}
+                             "radial_multiplier": start.radial_multiplier, "criticality": start.criticality,
+                             "seconds": seconds}
         print(f"  Hopf start: Re = {start.parameters[0]:.6g} at amplitude {start.amplitudes[0]:g}, "
               f"{start.parameters[1]:.6g} at {start.amplitudes[1]:g}: Re - Re_0 = {start.law:+.4g} A^2, "
               f"Re_0 = {start.hopf_estimate:.6g}; radial multiplier {start.radial_multiplier:.6f}: "
               f"{start.criticality}")
+        points = list(zip(start.amplitudes[::-1], start.parameters[::-1]))
     else:
         orbit = channel_orbit(problem, U + args.amplitude * hopf.phi.real, 2 * np.pi / hopf.omega,
                               par.re, N=args.steps, tol=args.tol, callback=progress)
-    s = orbit_summary(ch, orbit, time.perf_counter() - t0)
-    out["orbit"] = s
-    _print_orbit("orbit", s)
-    if args.out:
-        save_orbit(args.out, ch, orbit)
+    if not args.from_orbit:
+        # the first orbit's own counts (the A/2 orbit of a Hopf start is not included)
+        record(orbit.trajectory, orbit.multipliers, "hopf_start" if args.from_hopf else "orbit",
+               orbit_cost(orbit.stats, time.perf_counter() - t0))
+    if args.grow_to is not None:
+        if points is None:
+            raise ParameterError("grow-to needs --from-hopf or --from-orbit")
+        t1 = time.perf_counter()
+        for A, orbit in grow_from_hopf(problem, hopf, orbit.U0, orbit.T, points, args.grow_to,
+                                       args.steps, tol=args.tol, callback=progress):
+            record(orbit.trajectory, orbit.multipliers, f"amplitude {A:g}",
+                   orbit_cost(orbit.stats, time.perf_counter() - t1))
+            t1 = time.perf_counter()
+    if not hasattr(orbit, "trajectory"):
+        raise ParameterError("from-orbit needs --grow-to (the file's orbit has no trajectory here)")
     if args.continue_to is not None:
-        rows = []
-        family = channel_family(problem, orbit, args.continue_to, tol=args.tol,
-                                callback=lambda q: rows.append(q) or print(
-                                    f"  Re {q.p:10.5f}  T {q.T:9.5f}  amplitude {q.amplitude:.3e}  "
-                                    f"|mu|max {np.max(np.abs(q.multipliers[1:])):.5f}", flush=True))
-        out["family"] = {"re": family.array("p").tolist(), "T": family.array("T").tolist(),
-                         "stop_reason": family.stop_reason,
-                         "special": [{k: v for k, v in d.items() if k not in ("orbit", "multipliers")}
-                                     for d in family.special], "stats": family.stats}
-        print(f"  family: {len(family.points)} orbits, stop: {family.stop_reason}, "
-              f"special points {out['family']['special']}")
+        post = OrbitStats()           # the period map recomputed for each point's table row
+        mark = [vars(orbit.stats).copy(), time.perf_counter()]
+
+        def point(q):
+            cost = orbit_cost(orbit.stats, time.perf_counter() - mark[1], since=mark[0])
+            traj = Trajectory(problem, q.U0, q.T, q.p, args.steps, factorize=problem.factorize,
+                              dense_limit=0, stats=post)
+            record(traj, q.multipliers, "family", cost)
+            del traj
+            mark[:] = [vars(orbit.stats).copy(), time.perf_counter()]
+        family = channel_family(problem, orbit, args.continue_to, ds=args.ds, tol=args.tol, callback=point)
+        out["family"] = {"stop_reason": family.stop_reason, "stats": family.stats,
+                         "postprocessing": orbit_cost(post),
+                         "special": [{**{k: v for k, v in d.items() if k not in ("orbit", "multipliers")},
+                                      "multipliers": [[float(z.real), float(z.imag)] for z in
+                                                      (d.get("multipliers") if d.get("multipliers") is not None else [])[:6]]}
+                                     for d in family.special]}
+        print(f"  family: {len(family.points)} orbits, stop: {family.stop_reason}, special points: "
+              + ("; ".join(f"{d['kind']} at Re {d['p']:.5f} (T {d['T']:.5f})" for d in out["family"]["special"])
+                 or "none"))
+    print("orbit table (excess = period average - steady value at the same Re):")
+    _print_table(rows)
+    if args.out:
+        save_orbits(args.out, ch, rows, series, U0s, walls, out)
     if args.json:
         write_json(args.json, out)
     return 0

@@ -10,19 +10,23 @@ import time
 import numpy as np
 
 from solvers import linear
-from solvers.orbit_family import HopfPoint, continue_orbits, cycle_from_hopf
+from solvers.orbit_family import HopfPoint, _normalised, continue_orbits, cycle_from_hopf
 from solvers.orbits import solve_orbit
+from solvers.steady import solve_steady
 
+from .cycles import WALL_SAMPLES, ChannelDAE, period_average
 from .problem import PARAMETERS
 
-__all__ = ["ChannelOrbitProblem", "hopf_point_from_spectrum", "orbit_summary", "save_orbit",
-           "channel_cycle_from_hopf"]
+__all__ = ["ChannelOrbitProblem", "hopf_point_from_spectrum", "orbit_cost", "channel_cycle_from_hopf",
+           "channel_orbit", "channel_family", "orbit_series", "orbit_energy", "describe_orbit",
+           "steady_near", "measure_lu", "save_orbits", "grow_from_hopf"]
 
 
 class ChannelOrbitProblem:
     """The channel model at `par` with `name` (re or c_lambda) = p, as a periodic-orbit problem.
-    B(u) does not depend on Re or c_lambda (model.mass(U) takes no parameters), so dR/dp is
-    the parameter derivative of the residual at the given udot."""
+    B(u) = model.mass(u, par) includes the wall terms c_d M_b and m M_b of par (wall_damping,
+    wall_mass; MODEL.md "Optional wall effects"); it does not depend on the orbit parameter
+    (re, c_lambda, p_e or T), so dR/dp is the parameter derivative of R at the given udot."""
 
     def __init__(self, channel, par, name="re"):
         if name not in PARAMETERS:
@@ -39,7 +43,7 @@ class ChannelOrbitProblem:
         return self.model.jacobian(u, self.par(p), udot)
 
     def mass(self, u, p):
-        return self.model.mass(u)
+        return self.model.mass(u, self.par(p))
 
     def parameter_derivative(self, u, udot, p):
         return self.model.dparam(u, self.par(p), self.name, udot)
@@ -51,52 +55,40 @@ class ChannelOrbitProblem:
         return linear.factorize(A, backend="superlu")
 
 
-def hopf_point_from_spectrum(U, p, sp):
+def hopf_point_from_spectrum(U, p, sp, omega=None):
     """HopfPoint from a steady state near a Hopf point and its Spectrum (bifurc.stability):
-    the complex eigenvalue with the largest real part (Im > 0) and its eigenvector.  The
-    state need not be exactly at the Hopf point: cycle_from_hopf solves for p."""
+    the complex eigenvalue (Im > 0) with the largest real part, or with omega (> 0) the one
+    whose imaginary part is nearest omega, and its eigenvector.  The state need not be
+    exactly at the Hopf point: cycle_from_hopf solves for p."""
     pairs = np.where(sp.eigenvalues.imag > 1e-8 * (1 + np.abs(sp.eigenvalues)))[0]
     if pairs.size == 0:
         raise ValueError("the spectrum has no complex eigenvalue: no Hopf point near this state")
-    k = pairs[np.argmax(sp.eigenvalues[pairs].real)]
+    if omega is not None and not omega > 0:
+        raise ValueError(f"omega must be > 0 (got {omega!r})")
+    lam = sp.eigenvalues[pairs]
+    k = pairs[np.argmax(lam.real) if omega is None else np.argmin(np.abs(lam.imag - omega))]
     lam = sp.eigenvalues[k]
     return HopfPoint(u=np.asarray(U, dtype=float), p=float(p), omega=float(lam.imag),
                      phi=np.asarray(sp.eigenvectors[:, k])), lam
 
 
-def _p_mid(channel, states):
-    return np.array([channel.observables(U)["p_mid"] for U in states])
+def orbit_cost(stats, seconds=None, since=None):
+    """Cost counts of solvers.orbits.OrbitStats (minus the snapshot `since`, a dict of the
+    same): factorisations (LU equivalents), solves, GMRES iterations, period maps, products."""
+    d = vars(stats)
+    since = since or {}
+    out = {k: int(d[k] - since.get(k, 0)) for k in ("factorizations", "solves", "gmres_iterations",
+                                                     "period_maps", "jacobian_products", "newton_iterations")}
+    out["lu_equivalents"] = out.pop("factorizations")
+    out["seconds"] = seconds
+    return out
 
 
-def orbit_summary(channel, orbit, seconds=None, n_multipliers=6):
-    """Period, p_mid range, leading multipliers, trivial-multiplier error, cost counts."""
-    p_mid = _p_mid(channel, orbit.states[:-1])
-    mu = orbit.multipliers if orbit.multipliers is not None else np.array([])
-    s = orbit.stats
-    return {"p": float(orbit.p), "T": float(orbit.T), "N": int(orbit.N),
-            "p_mid_mean": float(np.mean(p_mid)), "p_mid_amplitude": float((p_mid.max() - p_mid.min()) / 2),
-            "multipliers": [{"real": float(z.real), "imag": float(z.imag), "abs": float(abs(z))}
-                            for z in mu[:n_multipliers]],
-            "trivial_error": None if orbit.trivial_error is None else float(orbit.trivial_error),
-            "stable": orbit.stable(), "residual": float(orbit.residual), "newton_iterations": orbit.iterations,
-            "newton_history": [float(r) for r in orbit.history],
-            "lu_equivalents": int(s.factorizations), "solves": int(s.solves),
-            "gmres_iterations": int(s.gmres_iterations), "period_maps": int(s.period_maps),
-            "jacobian_products": int(s.jacobian_products), "seconds": seconds}
-
-
-def save_orbit(path, channel, orbit, extra=None):
-    """npz: U0, T, p, N, the states and times over one period, p_mid(t), multipliers."""
-    np.savez(path, U0=orbit.U0, T=orbit.T, p=orbit.p, N=orbit.N, states=orbit.states,
-             times=orbit.times, p_mid=_p_mid(channel, orbit.states),
-             multipliers=np.asarray(orbit.multipliers if orbit.multipliers is not None else []),
-             **(extra or {}))
-
-
-def channel_cycle_from_hopf(problem, U, p, sp, N=100, amplitude=1e-2, tol=1e-8, **options):
+def channel_cycle_from_hopf(problem, U, p, sp, N=100, amplitude=1e-2, tol=1e-8, omega=None, **options):
     """The cycle of amplitude `amplitude` (in the eigenvector's 2-norm-1 scale) from the Hopf
-    point near (U, p), with p free; returns (HopfStart, eigenvalue, seconds)."""
-    hopf, lam = hopf_point_from_spectrum(U, p, sp)
+    point near (U, p) (its eigenvalue: hopf_point_from_spectrum with omega), with p free;
+    returns (HopfStart, eigenvalue, seconds)."""
+    hopf, lam = hopf_point_from_spectrum(U, p, sp, omega)
     t0 = time.perf_counter()
     start = cycle_from_hopf(problem, hopf, N=N, amplitude=amplitude, tol=tol,
                             factorize=problem.factorize, dense_limit=0, **options)
@@ -108,7 +100,137 @@ def channel_orbit(problem, U0, T, p, N=100, tol=1e-8, **options):
     return solve_orbit(problem, U0, T, p, N, tol=tol, factorize=problem.factorize, dense_limit=0, **options)
 
 
+def grow_from_hopf(problem, hopf, U0, T, points, target, N, tol=1e-8, dense_limit=0, **options):
+    """Cycles at amplitudes 2A, 4A, ... (the last one `target`) along the branch from a Hopf
+    point, with the start's constraints (solvers.orbit_family.cycle_from_hopf: <U0 - u_H, e> =
+    A, phase <U0 - u_H, Im phi> = 0, p free).  Near the Hopf point the family is a parabola
+    p - p_0 = a A^2, along which steps in p predict badly (the tangent is almost all
+    amplitude); so each guess is the previous cycle (U0, T) scaled about u_H, with p from the
+    quadratic law through the last two (A, p) in `points` (the Hopf start's two).  Yields
+    (A, Orbit); dense_limit and options go to solve_orbit (0: sparse LU, the channel's)."""
+    phi, u = _normalised(hopf.phi), np.asarray(hopf.u, dtype=float)
+    e = phi.real / (phi.real @ phi.real)
+    points = list(points)
+    A_prev = points[-1][0]
+    A_now = float(e @ (np.asarray(U0) - u))
+    if A_now < 0:                  # an eigenvector of the other sign (a new eigen solve)
+        phi, e, A_now = -phi, -e, -A_now
+    if abs(A_now - A_prev) > 1e-6 * A_prev:
+        raise ValueError(f"the start cycle has amplitude {A_now:.6g} along this eigenvector, not "
+                         f"{A_prev:.6g}: another Hopf point or eigenvector")
+    while A_prev < target:
+        A = min(2 * A_prev, target)
+        (a1, p1), (a2, p2) = points[-2:]
+        p = p2 + (p2 - p1) * (A ** 2 - a2 ** 2) / (a2 ** 2 - a1 ** 2)
+        o = solve_orbit(problem, u + (A / A_prev) * (np.asarray(U0) - u), T, p, N, phase=(u, -phi.imag),
+                        constraint=(e, 0.0, 0.0, A + e @ u), tol=tol, factorize=problem.factorize,
+                        dense_limit=dense_limit, **options)
+        yield A, o
+        points.append((A, float(o.p)))
+        A_prev, U0, T = A, o.U0, o.T
+
+
 def channel_family(problem, orbit, p_end, ds=0.5, **options):
     """The cycle family from `orbit` to p = p_end (pseudo-arclength, solvers/orbit_family)."""
     return continue_orbits(problem, orbit, p_end=p_end, ds=ds, ds_min=1e-3, ds_max=4 * ds,
                            factorize=problem.factorize, dense_limit=0, **options)
+
+
+# --- what a converged orbit tells: the cycle table's rows over one period, energy averages --
+
+ENERGY_AVERAGES = ("P", "F", "D", "P_reaction", "F_volume", "W_outlet")
+
+
+def orbit_series(channel, par, trajectory):
+    """The rows `bifurc cycle` records (bifurc.cycles.ChannelDAE.observe: observables, energy
+    rates, stored energies, wall samples) at the N + k + 1 states of one period of a
+    trajectory, as arrays, with "t".  Udot at t = 0 is the BDF2 derivative at t = T (the same
+    state on a converged orbit)."""
+    dae = ChannelDAE(channel, par)
+    udots = [trajectory.udot_end] + list(trajectory.udots)
+    rows = [{"t": t, **dae.observe(t, U, Ud)} for t, U, Ud in
+            zip(trajectory.times, trajectory.states, udots)]
+    return {k: np.array([r[k] for r in rows]) for k in rows[0]}
+
+
+def steady_near(channel, par, guess, tol=1e-9):
+    """The steady state at par by Newton from `guess` (a steady state of the same branch)."""
+    return solve_steady(channel.model, par, guess, tol=tol).x
+
+
+def orbit_energy(channel, par, series, T, U_steady):
+    """Period averages over [0, T] of the energy rates (bifurc.cycles.period_average, the
+    trapezoid `bifurc cycle` uses), the steady values at the same parameters and the excess
+    average - steady (MODEL.md "Energy budget"); plus the consistent balance of the averages
+    (P_r + F_vol + W_outlet - D) / D, which vanishes up to the O(h^2) time error because the
+    stored energies are periodic, the same in the published forms (P + F - D) / D and for the
+    excess (P_x + F_x - D_x) / P_x (MODEL.md: a few % in the published forms), and
+    max |imbalance_consistent| over the period."""
+    e = channel.energy(U_steady, par)
+    steady = {k: float(e[k]) for k in ENERGY_AVERAGES}
+    avg = {k: period_average(series["t"], series[k], 0.0, T) for k in ENERGY_AVERAGES}
+    x = {k: avg[k] - steady[k] for k in avg}
+    return {"steady": steady, "average": avg, "excess": x,
+            "average_balance": (avg["P_reaction"] + avg["F_volume"] + avg["W_outlet"] - avg["D"]) / avg["D"],
+            "average_balance_published": (avg["P"] + avg["F"] - avg["D"]) / avg["D"],
+            "excess_balance_published": (x["P"] + x["F"] - x["D"]) / x["P"] if x["P"] else None,
+            "imbalance_consistent_max": float(np.max(np.abs(series["imbalance_consistent"])))}
+
+
+def describe_orbit(channel, par, trajectory, multipliers, U_steady, n_multipliers=6):
+    """One row of the orbit table: Re (or the orbit parameter), T, p_mid mean and amplitude
+    ((max - min)/2 over the states, as `bifurc cycle`), leading multipliers (modulus
+    descending), trivial-multiplier error, stability, energy (orbit_energy); and the series."""
+    s = orbit_series(channel, par, trajectory)
+    mu = np.asarray(multipliers if multipliers is not None else [])
+    i1 = int(np.argmin(np.abs(mu - 1))) if mu.size else None
+    rest = np.delete(mu, i1) if mu.size else mu
+    row = {"p": float(trajectory.p), "T": float(trajectory.T), "N": int(trajectory.N),
+           "closure": float(np.max(np.abs(trajectory.U_end - trajectory.states[0]))),
+           "p_mid_mean": period_average(s["t"], s["p_mid"], 0.0, trajectory.T),
+           "p_mid_amplitude": float(np.ptp(s["p_mid"]) / 2),
+           "steady_p_mid": float(channel.observables(U_steady)["p_mid"]),
+           "multipliers": [{"real": float(z.real), "imag": float(z.imag), "abs": float(abs(z))}
+                           for z in mu[:n_multipliers]],
+           "trivial_error": None if i1 is None else float(abs(mu[i1] - 1)),
+           "stable": None if i1 is None else bool(np.all(np.abs(rest) < 1)),
+           "energy": orbit_energy(channel, par, s, trajectory.T, U_steady)}
+    return row, s
+
+
+def measure_lu(problem, U, p, N, repeats=1):
+    """Wall time of one factorisation of the step matrix J + (alpha/h) B at (U, p) (h = T/N,
+    T from the eigenvalue; BDF2 alpha = 3/2) and of one solve with it: the unit of the cost
+    in LU equivalents, measured in the same run."""
+    J, B = problem.jacobian(U, np.zeros_like(U), p), problem.mass(U, p)
+    A = (J + 1.5 * N * B).tocsr()
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        lu = problem.factorize(A)
+    t1 = time.perf_counter()
+    lu.solve(np.ones(A.shape[0]))
+    t2 = time.perf_counter()
+    return {"lu_seconds": (t1 - t0) / repeats, "solve_seconds": t2 - t1, "n": int(A.shape[0]),
+            "backend": "superlu"}
+
+
+TRACE_KEYS = ("t", "p_mid", "p_beam_start", "p_beam_end", "p_upstream", "y_min", "y_max")
+
+
+def save_orbits(path, channel, rows, series, U0s, steady_walls, meta):
+    """npz of an orbit run (kind "orbit"): per orbit i the table columns (p, T, multipliers),
+    the traces over one period (TRACE_KEYS, (n_orbits, N + k + 1)), the wall y_b at
+    WALL_SAMPLES material points (n_orbits, N + k + 1, WALL_SAMPLES), the steady wall at the
+    same p, the state U0; meta: the JSON summary as text."""
+    import json
+    from .storage import _plain
+    k = max(len(r["multipliers"]) for r in rows)
+    mu = np.full((len(rows), k), np.nan + 0j)
+    for i, r in enumerate(rows):
+        mu[i, :len(r["multipliers"])] = [m["real"] + 1j * m["imag"] for m in r["multipliers"]]
+    walls = np.array([[s[f"wall_{j:03d}"] for j in range(WALL_SAMPLES)] for s in series]).transpose(0, 2, 1)
+    np.savez(path, kind="orbit", p=[r["p"] for r in rows], T=[r["T"] for r in rows], multipliers=mu,
+             wall=walls, steady_wall=np.array(steady_walls),
+             l=np.linspace(0, channel.cmesh.L, WALL_SAMPLES), U0=np.array(U0s),
+             steady_p_mid=[r["steady_p_mid"] for r in rows], meta=json.dumps(_plain(meta)),
+             **{k: np.array([s[k] for s in series]) for k in TRACE_KEYS})

@@ -14,6 +14,15 @@ class ParameterError(ValueError):
     """A parameter outside its allowed range."""
 
 
+class RunFailed(RuntimeError):
+    """A numerical failure of a command (Newton, continuation, eigen solve, time step); its
+    one-line message says what failed, where, and which file holds what was computed."""
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """Ctrl-C in a command; the message names the file holding what was computed."""
+
+
 def _finite(name, value):
     try:
         v = float(value)
@@ -73,9 +82,11 @@ def make_parameters(re=200.0, c_lambda=1600.0, p_e=1.95, T=0.0, h=0.01, c_kappa=
 
 def parameters_from_info(p):
     """ModelParameters from a params_info dict (JSON, branch and cycle files); files written
-    before the outlet option existed used the traction-free outlet."""
+    before the outlet option existed used the traction-free outlet, before the wall options
+    no wall mass or damping."""
     return make_parameters(re=p["re"], c_lambda=p["c_lambda"], p_e=p["p_e"], T=p["T"], h=p["h"],
-                           law=p["law"], outlet=p.get("outlet", "traction-free"))
+                           law=p["law"], outlet=p.get("outlet", "traction-free"),
+                           wall_mass=p.get("wall_mass", 0.0), wall_damping=p.get("wall_damping", 0.0))
 
 
 def check_positive(name, value):

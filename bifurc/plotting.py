@@ -207,10 +207,84 @@ def plot_curves(summary, path, title=None):
     return path
 
 
+def orbit_figure(data):
+    """Figure of an orbit file's arrays (bifurc.orbits.save_orbits): p_mid over one period of
+    every orbit (colour by Re); the pressures at the beam ends over one period of the last
+    orbit; the phase portrait p(0, 1) against p(L, 1) of every orbit; wall snapshots
+    y_b - y_b(steady) of the last orbit at eight phases; the Floquet multipliers of every orbit
+    in the unit disc.  Returns the figure (axes titled "p_mid", "beam-end pressures", "phase
+    portrait", "wall snapshots", "multipliers")."""
+    p, T, t = data["p"], data["T"], data["t"]
+    colours = plt.cm.viridis(np.linspace(0, 0.9, len(p)))
+    fig, ax = plt.subplots(2, 3, figsize=(14, 8))
+    a = ax[0, 0]
+    for i in range(len(p)):
+        a.plot(t[i] / T[i], data["p_mid"][i], color=colours[i], lw=0.9, label=f"Re = {p[i]:.3f}")
+    a.set_xlabel("t / T"); a.set_ylabel("p_mid"); a.set_title("p_mid"); a.legend(fontsize=6)
+    a = ax[0, 1]                                # about their means: the two differ by ~3
+    for key, name in (("p_beam_start", "p(0, 1), beam start"), ("p_beam_end", "p(L, 1), beam end")):
+        y = data[key][-1]
+        a.plot(t[-1], y - y.mean(), label=f"{name} - {y.mean():.5f}")
+    a.set_xlabel("t"); a.set_ylabel("p - mean"); a.set_title(f"beam-end pressures, Re = {p[-1]:.3f}")
+    a.legend(fontsize=7)
+    a = ax[0, 2]
+    for i in range(len(p)):
+        a.plot(data["p_beam_start"][i], data["p_beam_end"][i], color=colours[i], lw=0.9)
+    a.set_xlabel("p at beam start (0, 1)"); a.set_ylabel("p at beam end (L, 1)"); a.set_title("phase portrait")
+    a = ax[1, 0]
+    for phase in np.arange(8) / 8:              # the states nearest eight equal phases
+        k = int(np.argmin(np.abs(t[-1] / T[-1] - phase)))
+        a.plot(data["l"], data["wall"][-1, k] - data["steady_wall"][-1], lw=0.9,
+               label=f"t/T = {t[-1][k] / T[-1]:.2f}")
+    a.set_xlabel("l"); a.set_ylabel("y_b - y_b(steady)"); a.set_title("wall snapshots"); a.legend(fontsize=6)
+    a = ax[1, 1]
+    z = np.exp(1j * np.linspace(0, 2 * np.pi, 361))
+    a.plot(z.real, z.imag, "k-", lw=0.8)
+    for i in range(len(p)):
+        mu = data["multipliers"][i]
+        mu = mu[np.isfinite(mu)]
+        a.plot(mu.real, mu.imag, "o", color=colours[i], ms=4, mfc="none")
+    a.set_aspect("equal"); a.set_xlabel("Re mu"); a.set_ylabel("Im mu"); a.set_title("multipliers")
+    a = ax[1, 2]
+    amp = 0.5 * np.ptp(data["p_mid"], axis=1)
+    a.plot(p, amp, "o-", color="C0")
+    a.set_xlabel("Re"); a.set_ylabel("amplitude of p_mid", color="C0"); a.set_title("family")
+    b = a.twinx()
+    b.plot(p, T, "s--", color="C3")
+    b.set_ylabel("period T", color="C3")
+    fig.tight_layout()
+    return fig
+
+
+def is_orbit_file(path):
+    """True for an npz written by bifurc.orbits.save_orbits (kind "orbit")."""
+    if not str(path).endswith(".npz"):
+        return False
+    with np.load(path, allow_pickle=False) as f:
+        return "kind" in f.files and str(f["kind"]) == "orbit"
+
+
+def plot_orbit(path, out):
+    """Figure of an orbit file (orbit_figure) written to `out` (PNG)."""
+    import json
+    with np.load(path, allow_pickle=False) as f:
+        data = {k: f[k] for k in f.files}
+    meta = json.loads(str(data["meta"]))
+    fig = orbit_figure(data)
+    pr = meta.get("params", {})
+    fig.suptitle(f"periodic orbits, c_lambda = {pr.get('c_lambda', float('nan')):g}, "
+                 f"{meta.get('branch', '')} branch, mesh {meta.get('mesh', {}).get('level', '?')}, "
+                 f"{meta.get('steps', '?')} BDF2 steps per period")
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
 def plot_file(path, out=None):
     """Figure of a file written by bifurc: a branch file (bifurcation diagram), a cycle
-    checkpoint (time traces, phase portrait, wall snapshots) or a curves file (JSON of
-    foldcurve / neutral: the Re-c_lambda plane)."""
+    checkpoint (time traces, phase portrait, wall snapshots), an orbit file of `bifurc orbit`
+    (plot_orbit) or a curves file (JSON of foldcurve / neutral: the Re-c_lambda plane)."""
     import json
     import os
     from continuation import Branch
@@ -223,4 +297,6 @@ def plot_file(path, out=None):
         return plot_curves(summary, out)
     if os.path.exists(f"{path}.meta.json"):
         return plot_cycle(path, out)
+    if is_orbit_file(path):
+        return plot_orbit(path, out)
     return plot_branch(Branch.load(path), out)

@@ -92,8 +92,9 @@ class ChannelProblem:
         return factorize(A)
 
     def mass(self, u, p):
-        """B = dR/dUdot at the state u (for stability)."""
-        return self.model.mass(u, self.par(p))
+        """B = dR/dUdot at the state u (for stability), row-scaled like J, so that the
+        pencil (J, B) keeps its eigenvalues when row_scale is set."""
+        return self._scaled(self.model.mass(u, self.par(p)))
 
     def observables(self, u, p):
         obs = self.channel.observables(u)

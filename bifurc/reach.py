@@ -3,7 +3,8 @@ continuation, through any limit points on the way, to the requested branch at th
 
 At low Re the steady state is unique (the wall is inflated and taut), so a trace in Re from
 there meets the branches in a fixed order: upper, then (after a limit point) intermediate,
-then (after a second one) lower.  Every crossing of Re = target on the trace is located and
+then (after a second one) lower.  (A soft wall starts at solvers.steady.FLAT_RE instead,
+still below the limit points; a target below that is reached downwards in Re.)  Every crossing of Re = target on the trace is located and
 named by the number of limit points passed before it.  With branch=None the first crossing
 is taken (the upper branch where it exists, else the branch that exists there); with a named
 branch the trace goes on until that branch crosses the target, or stops with a message
@@ -119,19 +120,23 @@ def steady_at(channel, par, branch=None, log=None, ds=0.5):
     if branch is not None and branch not in BRANCH_NAMES:
         raise ParameterError(f"branch must be one of {', '.join(BRANCH_NAMES)} (got {branch!r})")
     model = channel.model
-    start, path_steps = low_re_start(model, par, log=log)
-    re0 = min(START_RE, par.re)
-    info = {"path_steps": path_steps, "natural_steps": 0, "folds": []}
+    start, path_steps, re0 = low_re_start(model, par, log=log)
+    info = {"path_steps": path_steps, "natural_steps": 0, "folds": [], "start_re": re0}
     if re0 == par.re:
         if branch not in (None, "upper"):
             raise ParameterError(f"Re = {par.re:g} is at or below the start of the trace from low "
-                                 f"Re ({START_RE:g}), where only the upper (inflated) branch is "
+                                 f"Re ({re0:g}), where only the upper (inflated) branch is "
                                  f"reached; no {branch} branch there")
         return start.x, "upper", info
     target = float(par.re)
     problem = ChannelProblem(channel, par.replace(re=re0), energy=False).scale_rows(start.x, re0, 1e-9)
     U, re, steps = _natural_leg(problem, start.x, re0, target, log)
     info["natural_steps"] += steps
+    if target < re0 and abs(re - target) > 1e-8 * target:
+        # the soft-wall start (solvers.steady.FLAT_RE): below it the wall inflates as Re falls
+        raise ParameterError(f"no steady state reached at Re = {target:g}: the trace down in Re "
+                             f"from the start at Re = {re0:g} stopped at Re = {re:.6g} (the wall "
+                             f"inflates as Re falls; c_lambda = {par.c_lambda:g})")
     folds = info["folds"]
     while True:
         label = BRANCH_NAMES[min(len(folds), 2)]

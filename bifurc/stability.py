@@ -25,6 +25,28 @@ from solvers.eigen import eigs_near
 DEFAULT_BAND = (3.0, 4)        # omega_max, number of targets i omega on [0, omega_max]:
                                # the channel's modes near the axis have omega 0.1-1.7
 REAL_TOL = 1e-9                # |Im mu| <= REAL_TOL (1 + |mu|): a real eigenvalue
+AXIS_STRIP = 0.05              # a band search covers |Re mu| <= AXIS_STRIP along the axis: the
+                               # coarse c_lambda = 100 pair 0.014 + 0.397i lay between the
+                               # discs of the targets 0 and 1i and was missed before
+
+# How the band is searched.  benchmarks/eigen_cost.py measured the choices: the cost of a
+# solve here is its Krylov applications of (A - sigma B)^{-1} (80-90 % of the wall time on
+# every level), not its factorisations, and the eigenvalues near the real axis are so
+# dense that one real shift (or a Cayley transform, the same Krylov space) or fewer
+# targets with more eigenvalues each need more applications, not fewer.
+# "targets": the original solve: one shift-invert run per target, ncv = max(2 nev + 1, 20);
+# "targets_wide": the same targets, nev, tolerance and residual test, ncv = max(4 nev + 6,
+#     30): fewer Krylov-Schur restarts (the default);
+# "targets_reuse": as "targets_wide", and in a SpectrumCache the previous point's
+#     eigenvectors join the random start vectors (measured: no fewer applications).
+STRATEGIES = {"targets": {"ncv": None, "reuse": False},
+              "targets_wide": {"ncv": "wide", "reuse": False},
+              "targets_reuse": {"ncv": "wide", "reuse": True}}
+DEFAULT_STRATEGY = "targets_wide"
+
+
+def _ncv(rule, nev):
+    return None if rule is None else max(4 * nev + 6, 30) if rule == "wide" else int(rule)
 
 
 def band_targets(band):
@@ -42,6 +64,7 @@ class Spectrum:
     backend: str
     seconds: float
     targets: list = field(default_factory=list)
+    stats: dict = field(default_factory=dict)    # strategy, factorisations, solves, times
 
     @property
     def unstable_count(self):
@@ -65,16 +88,34 @@ class Spectrum:
                 for z, r in list(zip(self.eigenvalues, self.residuals))[:n]]
 
 
-def spectrum(problem, u, p, nev=6, band=DEFAULT_BAND, targets=None, backend="slepc", tol=1e-10):
-    """Spectrum of the steady state (u, p) of `problem` (needs jacobian and mass)."""
+def spectrum(problem, u, p, nev=6, band=DEFAULT_BAND, targets=None, backend="slepc", tol=1e-10,
+             strategy=None, ncv=None, start=None):
+    """Spectrum of the steady state (u, p) of `problem` (needs jacobian and mass).
+
+    nev eigenvalues nearest each target (default: band_targets(band)); strategy: a key of
+    STRATEGIES (default DEFAULT_STRATEGY), which sets the Krylov space size (ncv overrides
+    it); start: a Spectrum of a nearby point whose eigenvectors start the Krylov runs
+    (SpectrumCache passes the previous one when the strategy reuses)."""
+    strategy = DEFAULT_STRATEGY if strategy is None else strategy
+    if strategy not in STRATEGIES:
+        raise ValueError(f"strategy must be one of {', '.join(STRATEGIES)}, got {strategy!r}")
     A = -problem.jacobian(u, p)
     M = problem.mass(u, p)
+    ncv = _ncv(STRATEGIES[strategy]["ncv"], nev) if ncv is None else ncv
+    # a band (not explicit targets) must leave no gap along the axis (solvers.eigen cover)
+    cover = (float(band[0]), AXIS_STRIP) if targets is None else None
     targets = band_targets(band) if targets is None else list(targets)
-    r = eigs_near(A, M, targets, nev=nev, backend=backend, tol=tol)
+    r = eigs_near(A, M, targets, nev=nev, backend=backend, tol=tol, ncv=ncv, start=start, cover=cover)
     mu = r.eigenvalues.copy()
     real = np.abs(mu.imag) <= REAL_TOL * (1 + np.abs(mu))
     mu[real] = mu[real].real                   # a real pencil and shift: real eigenvalues
-    return Spectrum(mu, r.eigenvectors, r.residuals, r.band, r.backend, r.seconds, targets)
+    n_real = sum(1 for z in r.targets if z.imag == 0)
+    stats = {"strategy": strategy, "ncv": ncv, "start": start is not None,
+             "factorizations_real": n_real, "factorizations_complex": len(r.targets) - n_real,
+             "solves": r.solves, "factor_seconds": r.factor_seconds, "solve_seconds": r.solve_seconds,
+             "trust_radius": [float(x) for x in r.trust_radius]}
+    band_text = r.band + f"; strategy {strategy}" + (", started from the previous point" if start is not None else "")
+    return Spectrum(mu, r.eigenvectors, r.residuals, band_text, r.backend, r.seconds, list(r.targets), stats)
 
 
 class SpectrumCache:
@@ -84,6 +125,7 @@ class SpectrumCache:
     def __init__(self, problem, size=4, **options):
         self.problem, self.options, self.size = problem, options, size
         self._entries = {}
+        self._last = None
         self.solves = 0
 
     def __call__(self, u, p):
@@ -91,7 +133,9 @@ class SpectrumCache:
         if key not in self._entries:
             if len(self._entries) >= self.size:
                 self._entries.pop(next(iter(self._entries)))
-            self._entries[key] = spectrum(self.problem, u, p, **self.options)
+            strategy = self.options.get("strategy") or DEFAULT_STRATEGY
+            start = self._last if STRATEGIES.get(strategy, {}).get("reuse") else None
+            self._entries[key] = self._last = spectrum(self.problem, u, p, start=start, **self.options)
             self.solves += 1
         return self._entries[key]
 

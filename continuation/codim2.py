@@ -23,12 +23,14 @@ zero-Hopf test unless a spectrum is given); spectrum=False switches the test off
 """
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
 
 from .engine import continuation
-from .events import Event
+from .events import BoundEvent, Event
 from .foldcurve import FoldCurveProblem
 from .hopfcurve import HopfCurveProblem
 from .parameters import ContinuationParameters
@@ -126,25 +128,118 @@ def hopf_curve_events(curve: HopfCurveProblem, spectrum=None, tolerance=None):
     return events
 
 
+class StopPast(BoundEvent):
+    """Ends a curve just past the first zero of another event's test function: a bound on
+    -s0 g / |g0| (s0, g0: sign and value at the first evaluation) at STOP_MARGIN, so the zero
+    itself is located and kept as a special point before the run stops (the engine keeps
+    only events located before the bound)."""
+
+    STOP_MARGIN = 1e-2
+
+    def __init__(self, event):
+        self.event, self.first = event, None
+        super().__init__(f"stop_past_{event.name}", lambda u, p: 0.0, 0.0, True)
+        self.g = self._g
+
+    def _g(self, u, p, tangent):
+        g = float(self.event(u, p, tangent))
+        if self.first is None:
+            self.first = g if g != 0.0 else 1.0
+        return -g / abs(self.first) * np.sign(self.first) - self.STOP_MARGIN
+
+
+def _stops(events, kinds):
+    unknown = set(kinds) - {e.kind for e in events}
+    if unknown:
+        raise ValueError(f"stop_after names kinds without an event: {sorted(unknown)}; "
+                         f"allowed {sorted({e.kind for e in events})}")
+    return [StopPast(e) for e in events if e.kind in set(kinds)]
+
+
+def borders_path(save_path):
+    """Side file of a saved curve: the bordering vectors b, c of its bordered matrix M (a
+    resumed run continues with the same borders, so it repeats the uninterrupted one)."""
+    stem = save_path[:-4] if str(save_path).endswith(".npz") else str(save_path)
+    return f"{stem}.borders.npz"
+
+
+def _save_borders(curve, path, index, p2, lu):
+    """b, c as updated at accepted point `index` (at p2): the borders of point index + 1;
+    lu: the curve's LU factorisations so far. Written to a temporary file and renamed, so a
+    kill leaves the previous record whole."""
+    tmp = path + ".tmp.npz"
+    np.savez(tmp, b=curve.b, c=curve.c, index=index, p=p2, lu=lu)
+    os.replace(tmp, path)
+
+
+def _saved_lu(path):
+    if path is None or not os.path.exists(path):
+        return 0
+    with np.load(path) as data:
+        return int(data["lu"]) if "lu" in data else 0
+
+
+def _restore_borders(curve, branch, path):
+    """Set the borders a resumed curve needs at its last point K: those updated at K if the
+    side file has them; the ones used for K (updated at K - 1, or the construction's for
+    K = 1) updated again at K otherwise. Returns how (kept in the branch statistics)."""
+    K = len(branch) - 1
+    x, p2 = np.asarray(branch.resume["u"]), float(branch.resume["p"])
+    record = None
+    if path is not None and os.path.exists(path):
+        with np.load(path) as data:
+            record = {k: data[k] for k in ("b", "c", "index", "p")}
+    if K == 0:
+        return "construction borders (no point after the first)"
+    if record is not None and int(record["index"]) in (K, K - 1):
+        curve.restore_borders(record["b"], record["c"])
+        how = "borders of the last point restored"
+        if int(record["index"]) == K - 1:
+            curve.update_borders(x, p2)
+            how = "borders of the point before the last restored and updated at the last"
+    else:
+        curve.update_borders(x, p2)
+        how = "construction borders updated at the last point" if K == 1 else (
+            f"borders record missing or of another point (K = {K}): updated at K, the run "
+            "may differ from an uninterrupted one by rounding")
+    curve.prepare_resume(x, p2)
+    return how
+
+
 def _run(curve, x0, p2, params, events, callback, metadata, resume=None):
     if resume is None or params is not None:
         params = (params or ContinuationParameters()).replace(detect_folds=False)
     start = curve.lu_count
+    save_path = params.save_path if params is not None else None
+    if save_path is None and resume is not None:     # the engine saves where the run did
+        from .branch import Branch
+        saved = Branch.load(resume).settings["parameters"].get("save_path")
+        save_path = saved or os.fspath(resume)
+    side = borders_path(save_path) if save_path else None
 
     def on_point(branch):
         # new borders from the accepted point: keeps M well conditioned along the curve
         curve.update_borders(branch.resume["u"], branch.resume["p"])
+        if side is not None:
+            _save_borders(curve, side, len(branch) - 1, float(branch.resume["p"]),
+                          before + curve.lu_count - start)
         if callback is not None:
             callback(branch)
+    restored, before = None, 0
     if resume is not None:          # a saved curve (x0, p2: its last point) goes on
+        from .branch import Branch
+        saved = Branch.load(resume)
+        # LUs before the kill: a finished file has them, an interrupted one the side file
+        before = saved.statistics.get("lu_factorizations", _saved_lu(side))
+        restored = _restore_borders(curve, saved, side)
         branch = continuation(curve, params=params, events=events, resume=resume,
                               callback=on_point)
         params = ContinuationParameters.from_dict(branch.settings["parameters"])
-        before = branch.statistics.get("lu_factorizations", 0)
     else:
         branch = continuation(curve, x0, p2, params, events, callback=on_point, metadata=metadata)
-        before = 0
     branch.statistics["lu_factorizations"] = before + curve.lu_count - start
+    if restored is not None:
+        branch.statistics["resumed_borders"] = restored
     for special in branch.special_points:
         special.observables.setdefault("p2", special.param)
     if params.save_path:
@@ -154,7 +249,7 @@ def _run(curve, x0, p2, params, events, callback, metadata, resume=None):
 
 def fold_curve(problem, u, p1, p2, params=None, null_vector=None, adjoint_vector=None,
                p1_weight=1.0, state_weight=1.0, events=None, spectrum=None, callback=None,
-               metadata=None, resume=None):
+               metadata=None, resume=None, stop_after=()):
     """Continue the fold through (u, p1) at p2 (a fold in p1) in (p1, p2).
 
     params: ContinuationParameters for p2 (ds, bounds p_min/p_max on p2, max_steps; bounds
@@ -162,11 +257,14 @@ def fold_curve(problem, u, p1, p2, params=None, null_vector=None, adjoint_vector
     points are events). p1_weight, state_weight: arclength weights (FoldCurveProblem). events: None for fold_curve_events. Returns (branch, curve): the
     Branch has p = p2 and observables p1, g (plus the problem's); special points of kind
     cusp, bt, zero_hopf/neutral_saddle, turning_point; statistics["lu_factorizations"].
-    resume: path of a curve saved by an earlier run (u, p1, p2 then its last point).
+    resume: path of a curve saved by an earlier run (u, p1, p2 then its last point); its
+    borders come back from the side file borders_path(save_path), written after each point.
+    stop_after: event kinds (e.g. ("cusp",)) whose first zero ends the run (StopPast).
     """
     curve = FoldCurveProblem(problem, u, p1, p2, null_vector, adjoint_vector, p1_weight,
                              state_weight)
     events = fold_curve_events(curve, spectrum) if events is None else list(events)
+    events += _stops(events, stop_after)
     branch = _run(curve, curve.x0(u, p1), p2, params, events, callback, metadata, resume)
     _classify(branch, curve, spectrum, fold=True)
     return branch, curve
@@ -174,12 +272,14 @@ def fold_curve(problem, u, p1, p2, params=None, null_vector=None, adjoint_vector
 
 def hopf_curve(problem, u, p1, p2, omega, params=None, eigenvector=None,
                adjoint_eigenvector=None, p1_weight=1.0, omega_weight=1.0, state_weight=1.0,
-               events=None, spectrum=None, callback=None, metadata=None, resume=None):
+               events=None, spectrum=None, callback=None, metadata=None, resume=None,
+               stop_after=()):
     """Continue the Hopf point (u, p1, omega) at p2 in (p1, p2); see fold_curve. The Branch
     has observables p1 and omega; special points bt, zero_hopf, turning_point."""
     curve = HopfCurveProblem(problem, u, p1, p2, omega, eigenvector, adjoint_eigenvector,
                              p1_weight, omega_weight, state_weight)
     events = hopf_curve_events(curve, spectrum) if events is None else list(events)
+    events += _stops(events, stop_after)
     branch = _run(curve, curve.x0(u, p1, omega), p2, params, events, callback, metadata, resume)
     _classify(branch, curve, spectrum, fold=False)
     return branch, curve

@@ -98,7 +98,7 @@ def correct(problem: EngineProblem, u, p, constraint: Constraint, tol, max_itera
             factorization = problem.factorize(M)
             delta = factorization.solve(-np.append(r, constraint.residual(u, p)))
         except (RuntimeError, np.linalg.LinAlgError) as exc:   # singular bordered matrix
-            return Correction(u, p, False, iteration, norm, f"linear solve failed: {exc}")
+            return Correction(u, p, False, iteration, norm, _failed_solve(exc))
         u = u + delta[:-1]
         p = p + float(delta[-1])
         r = problem.residual(u, p)
@@ -139,6 +139,11 @@ def tangent_from(problem: EngineProblem, theta, factorization, refine_at=None) -
     return Tangent(z[:-1] / norm, float(z[-1]) / norm)
 
 
+def _failed_solve(exc):
+    text = str(exc)
+    return text if text.startswith("linear solve failed") else f"linear solve failed: {text}"
+
+
 def correct_chord(problem: EngineProblem, u, p, constraint: Constraint, tol, max_iterations,
                   factorization: JacobianFactorization | None = None, refresh_rate=0.5,
                   max_refreshes=None):
@@ -161,20 +166,22 @@ def correct_chord(problem: EngineProblem, u, p, constraint: Constraint, tol, max
     r = problem.residual(u, p)
     norm = float(np.max(np.abs(r)))
     refreshes = 0
+    # a LinAlgError (a solve whose backward error stays large, e.g. a non-finite residual at
+    # a trial point) fails the step like a singular J: the engine then shortens it
     try:
         if factorization is None:
             factorization = JacobianFactorization(problem, u, p)
             refreshes += 1
         solver = factorization.bordered(constraint.row_u, constraint.row_p)
-    except SingularJacobian as exc:
-        return Correction(u, p, False, 0, norm, f"linear solve failed: {exc}", refreshes=refreshes)
+    except (SingularJacobian, np.linalg.LinAlgError) as exc:
+        return Correction(u, p, False, 0, norm, _failed_solve(exc), refreshes=refreshes)
     newton_step = factorization.at(u, p)
     contraction = 0.0
     for iteration in range(1, max_iterations + 1):
         try:
             du, dp = solver.solve(-r, -constraint.residual(u, p))
-        except SingularJacobian as exc:
-            return Correction(u, p, False, iteration, norm, f"linear solve failed: {exc}",
+        except (SingularJacobian, np.linalg.LinAlgError) as exc:
+            return Correction(u, p, False, iteration, norm, _failed_solve(exc),
                               factorization, refreshes)
         u = u + du
         p = p + float(dp)
@@ -209,8 +216,8 @@ def correct_chord(problem: EngineProblem, u, p, constraint: Constraint, tol, max
                 factorization = JacobianFactorization(problem, u, p)
                 refreshes += 1
                 solver = factorization.bordered(constraint.row_u, constraint.row_p)
-            except SingularJacobian as exc:
-                return Correction(u, p, False, iteration, new_norm, f"linear solve failed: {exc}",
+            except (SingularJacobian, np.linalg.LinAlgError) as exc:
+                return Correction(u, p, False, iteration, new_norm, _failed_solve(exc),
                                   factorization, refreshes)
             newton_step = True
         else:

@@ -226,12 +226,17 @@ class LowRankBorderedFactorization:
         return difference.nnz == 0 or float(np.max(np.abs(difference.data))) == 0.0
 
 
-def refined_solve(M, factor, rhs, transpose=False, tol=1e-13, max_iterations=12, max_rate=0.5):
+def refined_solve(M, factor, rhs, transpose=False, tol=1e-13, max_iterations=12, max_rate=0.5,
+                  rounding_floor=1e-11):
     """x with M x = rhs (M^T x = rhs if transpose) from the factorisation of a NEARBY matrix,
-    by iterative refinement x += F^-1 (rhs - M x); None when it does not contract by
-    max_rate per iteration or does not reach |update| <= tol |x| (max-norms) in
-    max_iterations. The curves use it to evaluate their test functions at new points
-    without a new LU while the matrix has moved little since the last one."""
+    by iterative refinement x += F^-1 (rhs - M x), or None. Converged: |update| <= tol |x|
+    (max-norms), or the updates stopped contracting by max_rate while already below
+    rounding_floor |x|: refinement has then reached the rounding level of the matrix
+    (about eps cond), which a fresh factorisation does not beat (measured on the medium
+    channel's bordered fold matrix, 57 936 unknowns: updates stall at 1e-13 - 3e-13 |x|,
+    and a fresh LU's own first correction is 7e-13 |x|). None when the updates do not
+    contract above that floor, or in max_iterations. The curves use it to evaluate their
+    test functions at new points without a new LU while the matrix has moved little."""
     A = M.T if transpose else M
     x = factor.solve(rhs, transpose=transpose)
     previous = np.max(np.abs(x))
@@ -239,9 +244,11 @@ def refined_solve(M, factor, rhs, transpose=False, tol=1e-13, max_iterations=12,
         dx = factor.solve(rhs - A @ x, transpose=transpose)
         x = x + dx
         size, scale = np.max(np.abs(dx)), np.max(np.abs(x))
-        if not np.isfinite(size) or size > max_rate * previous:
+        if not np.isfinite(size):
             return None
         if size <= tol * scale:
             return x
+        if size > max_rate * previous:          # stalled: at rounding level, or diverging
+            return x if size <= rounding_floor * scale else None
         previous = size
-    return None
+    return x if size <= rounding_floor * scale else None

@@ -56,6 +56,7 @@ class EigenResult:
     backend: str
     factorizations: int = 0
     solves: int = 0                     # applications of (A - sigma M)^{-1}
+    solve_calls: int = 0                # sparse solves (a block of right-hand sides: one)
     seconds: float = 0.0                # all of it; of which:
     factor_seconds: float = 0.0
     solve_seconds: float = 0.0
@@ -81,21 +82,35 @@ class ShiftInvert:
         t0 = time.perf_counter()
         self.factorization = (factorize or default_factorize)((A - shift * M).tocsr())
         self.factor_seconds = time.perf_counter() - t0
-        self.solves, self.solve_seconds = 0, 0.0
+        self.solves, self.solve_seconds, self.calls = 0, 0.0, 0
 
     def solve(self, b):
         t0 = time.perf_counter()
         x = self.factorization.solve(b)
         self.solves += 1 if b.ndim == 1 else b.shape[1]
+        self.calls += 1
         self.solve_seconds += time.perf_counter() - t0
         return x
 
     def apply(self, x):
         return self.solve(self.M @ x)
 
-    def start_vector(self, seed=0):
-        x = np.random.default_rng(seed).standard_normal(self.n).astype(self.dtype)
-        x = self.apply(self.apply(x))
+    def start_vector(self, seed=0, guess=None):
+        """T^2 x for a random unit x (twice: see the module notes), plus, when `guess` holds
+        approximate eigenvectors (columns, e.g. from the previous branch point), the sum
+        of those columns, each of unit norm: the Krylov space then starts close to the
+        wanted invariant subspace, while the random part keeps every other direction in
+        it (an eigenvalue that moved into the disc is still found)."""
+        x = np.random.default_rng(seed).standard_normal(self.n)
+        x = x / np.linalg.norm(x)
+        if guess is not None and np.shape(guess)[-1]:
+            g = np.asarray(guess).reshape(self.n, -1)
+            if self.dtype.kind == "f":      # a real operator: its real invariant subspace
+                g = np.hstack([g.real, g.imag])
+            norms = np.linalg.norm(g, axis=0)
+            g = g[:, norms > 0] / norms[norms > 0]
+            x = x + g.sum(axis=1)
+        x = self.apply(self.apply(x.astype(self.dtype)))
         return x / np.linalg.norm(x)
 
 
@@ -164,6 +179,19 @@ def _merge(mu, Phi, res, scaled, merge_rtol):
     return mu[kept], Phi[:, kept], res[kept], scaled[kept]
 
 
+def _guess(start, sigma, nev):
+    """The eigenvectors of `start` (eigenvalues, eigenvectors) of the nev eigenvalues
+    nearest sigma, or None."""
+    if start is None:
+        return None
+    mu, Phi = (start.eigenvalues, start.eigenvectors) if hasattr(start, "eigenvectors") else start
+    mu = np.asarray(mu)
+    if not len(mu):
+        return None
+    near = np.argsort(np.abs(mu - sigma), kind="stable")[:nev]
+    return np.asarray(Phi)[:, near]
+
+
 def _format_complex(z):
     z = complex(z)
     if z.imag == 0:
@@ -175,7 +203,7 @@ def _format_complex(z):
 
 def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
               ncv=None, maxiter=1000, conjugates=True, residual_tol=None, nu_rtol=1e-10,
-              merge_rtol=1e-6, seed=0) -> EigenResult:
+              merge_rtol=1e-6, seed=0, start=None, cover=None) -> EigenResult:
     """The finite eigenvalues of A phi = mu M phi nearest each target (union over targets).
 
     targets: a number or a sequence (real or complex). For each target one factorisation of
@@ -194,20 +222,33 @@ def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
         infinite and dropped.
     merge_rtol: relative distance under which eigenvalues from different targets (or a
         computed and a conjugated one) are the same eigenvalue.
+    cover: None, or (omega_max, half_width): after the targets, add targets i w in the
+        middle of every part of the strip |Re mu| <= half_width, 0 <= Im mu <= omega_max
+        that no trusted disc covers (up to FILL_ROUNDS rounds), so that no eigenvalue near
+        the axis can fall between the discs of two targets; what stays uncovered is named
+        in `band`.
+    start: None, or (eigenvalues, eigenvectors) of a nearby pencil (the previous branch
+        point; an EigenResult or Spectrum will do): each target's start vector then also
+        contains the previous eigenvectors of the nev eigenvalues nearest it (see
+        ShiftInvert.start_vector). Only the start changes: the operator, the tolerance and
+        the residual test are the same, so the accuracy is too.
     """
     t0 = time.perf_counter()
     A, M = sp.csr_matrix(A), sp.csr_matrix(M)
     targets = np.atleast_1d(np.asarray(targets, dtype=complex))
     real_pencil = not (np.iscomplexobj(A.data) or np.iscomplexobj(M.data))
     ritz_pairs = _ritz_pairs(backend)
-    ncv = ncv or min(A.shape[0] - 1, max(2 * nev + 1, 20))
+    ncv = min(A.shape[0] - 1, ncv or max(2 * nev + 1, 20))
     norm_A, norm_M = _one_norm(A), _one_norm(M)
     residual_tol = 100 * tol if residual_tol is None else residual_tol
 
     mus, vectors, radius, converged, ops = [], [], [], [], []
-    for sigma in targets:
+    queue, done, rounds = list(targets), [], 0
+    while queue:
+        sigma = queue.pop(0)
+        done.append(sigma)
         op = ShiftInvert(A, M, sigma, factorize)
-        nu, X = ritz_pairs(op, nev, ncv, tol, maxiter, op.start_vector(seed))
+        nu, X = ritz_pairs(op, nev, ncv, tol, maxiter, op.start_vector(seed, _guess(start, sigma, nev)))
         mu, Phi = _purified_pairs(op, nu, X, nu_rtol)
         _, scaled = _residuals(A, M, mu, Phi, norm_A, norm_M)
         good = scaled <= residual_tol
@@ -215,8 +256,14 @@ def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
         vectors.append(Phi[:, good])
         radius.append(float(np.max(np.abs(mu[good] - sigma), initial=0.0)))
         converged.append(int(good.sum()))
-        ops.append((op.solves, op.factor_seconds, op.solve_seconds))
+        ops.append((op.solves, op.factor_seconds, op.solve_seconds, op.calls))
         del op                                  # release the factorisation before the next
+        if not queue and cover is not None and rounds < FILL_ROUNDS:
+            rounds += 1
+            queue = [w for w in (1j * 0.5 * (a + b) for a, b in _strip_gaps(np.array(done), radius, *cover))
+                     if min(abs(w - t) for t in done) > 1e-9 * max(1.0, abs(w))]
+    added = np.array(done[len(targets):], dtype=complex)
+    targets = np.array(done, dtype=complex)
 
     mu = np.concatenate(mus)
     Phi = np.hstack(vectors)
@@ -232,14 +279,49 @@ def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
         "; trusted discs |mu - target| <= " + ", ".join(
             f"{r:.3g}" + ("" if c >= nev else f" (only {c} of {nev} converged)")
             for r, c in zip(radius, converged))
+    if len(added):
+        band += "; targets " + ", ".join(_format_complex(s) for s in added) + " added to cover the axis"
+    if cover is not None:
+        gaps = _strip_gaps(targets, radius, *cover)
+        band += (f"; the strip |Re mu| <= {cover[1]:g}, 0 <= Im mu <= {cover[0]:g} is covered" if not gaps
+                 else "; NOT covered: Im mu in " + ", ".join(f"({a:.3g}, {b:.3g})" for a, b in gaps))
     if conjugates and real_pencil:
         band += "; conjugates of complex eigenvalues added"
     return EigenResult(eigenvalues=mu[order], eigenvectors=Phi[:, order], residuals=res[order],
                        scaled_residuals=scaled[order], targets=targets,
                        trust_radius=np.array(radius), band=band, backend=backend,
                        factorizations=len(targets), solves=sum(o[0] for o in ops),
+                       solve_calls=sum(o[3] for o in ops),
                        seconds=time.perf_counter() - t0, factor_seconds=sum(o[1] for o in ops),
                        solve_seconds=sum(o[2] for o in ops), converged_per_target=converged)
+
+
+FILL_ROUNDS = 3      # rounds of targets added by eigs_near(cover=...)
+
+
+def _strip_gaps(targets, radius, omega_max, half_width):
+    """Parts (a, b) of 0 <= w <= omega_max where the strip |Re mu| <= half_width at
+    Im mu = w lies outside every trusted disc: a disc of radius r at the target t covers
+    the strip for |w - Im t| < sqrt(r^2 - (|Re t| + h)^2), h = min(half_width, r / 2) (a
+    disc held small by a dense cluster of eigenvalues near the axis covers the strip to
+    half its radius: it has found that cluster, and a wider strip there would need ever
+    more targets)."""
+    spans = []
+    for t, r in zip(np.atleast_1d(targets), radius):
+        c2 = r * r - (abs(t.real) + min(half_width, 0.5 * r)) ** 2
+        if c2 > 0:
+            c = np.sqrt(c2)
+            spans += [(t.imag - c, t.imag + c), (-t.imag - c, -t.imag + c)]   # and conjugate
+    gaps, reach = [], 0.0
+    for a, b in sorted(spans):
+        if a > reach:
+            gaps.append((reach, min(a, omega_max)))
+        reach = max(reach, b)
+        if reach >= omega_max:
+            break
+    if reach < omega_max:
+        gaps.append((reach, omega_max))
+    return [(a, b) for a, b in gaps if b > a]
 
 
 def _axis_gaps(targets, radius, omega_max):

@@ -16,6 +16,8 @@ from .newton import NewtonError, newton
 
 START_RE = 50.0   # the beam is inflated and taut there at the reference stiffnesses
 REFERENCE_START = {"c_lambda": 1600.0, "p_e": 1.95, "T": 0.0}   # Newton converges there at START_RE
+FLAT_RE = 190.0   # the reference wall is nearly flat there (p_mid 2.12 against p_e 1.95), below
+                  # its limit points (Re 201.85, 202.32): the second route of low_re_start
 
 
 def solve_steady(model, par, U0, **kw):
@@ -89,15 +91,21 @@ def step_parameters(model, U, par0, par1, dt=0.25, dt_min=1e-4, max_steps=200, l
 
 
 def low_re_start(model, par, log=None, **kw):
-    """A steady state at Re = min(START_RE, par.re) and the other parameters of `par`: Newton
-    from the rigid Poiseuille flow there; if that fails (a flat beam whose only stiffness is
-    bending, e.g. c_lambda = 1e8, takes a first step far too large), from the reference
-    stiffnesses (REFERENCE_START), then along the geometric/linear parameter path to `par`.
-    Returns (NewtonResult, parameter steps)."""
+    """A first steady state with the stiffnesses and loads of `par`, at a low Re where the
+    steady state is unique.  Returns (NewtonResult, parameter steps, Re of that state).
+
+    First at Re = min(START_RE, par.re): Newton from the rigid Poiseuille flow; if that fails
+    (a flat beam whose only stiffness is bending, e.g. c_lambda = 1e8, takes a first step far
+    too large), from the reference stiffnesses (REFERENCE_START) along the geometric/linear
+    parameter path to `par`.  A soft wall (c_lambda ~ 10) inflates at START_RE far beyond
+    what a graph over the spines can follow (y_max 3.6 at c_lambda 15, coarse) and that path
+    stalls; it is then taken at FLAT_RE instead, reached in Re at the reference stiffnesses,
+    where the transmural pressure is small and the wall nearly flat (c_lambda 1600 -> 10 at
+    Re 195: y_max 1.14 -> 1.84 in 3 Newton iterations per step, coarse)."""
     re0 = min(START_RE, par.re)
     start = par.replace(re=re0)
     try:
-        return solve_steady(model, start, model.poiseuille_state(re0), max_iterations=40, **kw), 0
+        return solve_steady(model, start, model.poiseuille_state(re0), max_iterations=40, **kw), 0, re0
     except NewtonError:
         reference = start.replace(**REFERENCE_START)
         if reference == start:
@@ -105,8 +113,18 @@ def low_re_start(model, par, log=None, **kw):
         if log:
             log(f"Newton at {start} failed from the rigid channel; stepping from {REFERENCE_START}")
     res = solve_steady(model, reference, model.poiseuille_state(re0), max_iterations=40, **kw)
-    _, res, steps = step_parameters(model, res.x, reference, start, log=log, **kw)
-    return res, steps
+    try:
+        _, last, steps = step_parameters(model, res.x, reference, start, log=log, **kw)
+        return last, steps, re0
+    except NewtonError as stalled:
+        if re0 >= FLAT_RE:
+            raise
+        if log:
+            log(f"{str(stalled).splitlines()[0]}; taking the parameter path at Re = {FLAT_RE:g} instead")
+    flat = reference.replace(re=FLAT_RE)
+    _, res, steps = step_parameters(model, res.x, reference, flat, log=log, **kw)
+    _, last, more = step_parameters(model, res.x, flat, par.replace(re=FLAT_RE), log=log, **kw)
+    return last, steps + more, FLAT_RE
 
 
 def first_steady_state(model, par, U0=None, log=None, **kw):
@@ -119,8 +137,8 @@ def first_steady_state(model, par, U0=None, log=None, **kw):
         except NewtonError:
             if log:
                 log("Newton from the given guess failed; taking the path from low Re")
-    res, steps0 = low_re_start(model, par, log=log, **kw)
-    start = par.replace(re=min(START_RE, par.re))
+    res, steps0, re0 = low_re_start(model, par, log=log, **kw)
+    start = par.replace(re=re0)
     if start == par:
         return res, steps0
     _, res, steps = step_parameters(model, res.x, start, par, log=log, **kw)

@@ -133,7 +133,9 @@ def test_killed_run_resumes_without_losing_a_point(coarse, coarse_branch, tmp_pa
     # convergence, and PARDISO's threaded factorisation is not bitwise reproducible (two
     # factorisations of one coarse Jacobian differed by 3.6e-12 in a solve, measured), so
     # the step sizes of the resumed run differ in their last digits; the points then agree
-    # to about 1e-7 and the refined folds (quadratic Newton) to round-off.
+    # to about 1e-7 and the refined folds (quadratic Newton) to round-off.  (Measured: in a
+    # fresh process with one MKL thread the resumed trace is bitwise the uninterrupted one;
+    # here, two threads and a warm factorisation cache, 1.2e-7 relative, 2.5e-5 in Re.)
     assert len(resumed) == len(branch)
     np.testing.assert_allclose(resumed.params, branch.params, rtol=1e-6)
     assert [sp.param for sp in resumed.folds] == pytest.approx([sp.param for sp in branch.folds], rel=1e-10)

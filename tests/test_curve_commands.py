@@ -77,10 +77,6 @@ def test_fold_curve_passes_the_folds_and_ends_at_the_cusp(reference_run, coarse,
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known defect: a resumed curve restarts with fresh "
-                   "borders and no previous factorisation, so after the cusp its step sequence "
-                   "drifts from the uninterrupted run (points 1-19 agree to 1e-9, point 20 differs "
-                   "by 3e-6 in c_lambda on coarse); the fix is to save the borders in the curve file")
 def test_killed_fold_curve_resumes_without_losing_a_point(reference_run, tmp_path, monkeypatch):
     _, reference = reference_run
     path = tmp_path / "killed.json"
@@ -154,3 +150,70 @@ def test_neutral_curve_from_the_lower_branch_hopf(tmp_path):
         assert all(80 - 1e-6 <= q["c_lambda"] <= 130 + 1e-6 for q in curve["points"])
     omegas = np.array([q["omega"] for c in summary["curves"] for q in c["points"]])
     assert np.all(omegas > 0)
+
+
+def test_curve_commands_take_the_model_options(tmp_path, capsys):
+    """The wall options of bifurc.cli._model_args reach the curve commands (validated like
+    everywhere else); --c-lambda is the trace's for neutral and no option of foldcurve."""
+    out = str(tmp_path / "w.json")
+    assert main(["foldcurve", "--c-lambda-start", "1600", "--c-lambda-stop", "4000",
+                 "--wall-damping", "-1", "--out", out]) == 2
+    assert "wall_damping must be >= 0" in capsys.readouterr().err
+    assert main(["neutral", "--c-lambda", "100", "--re-start", "400", "--re-stop", "500",
+                 "--wall-mass", "-0.5", "--out", out]) == 2
+    assert "wall_mass must be >= 0" in capsys.readouterr().err
+    assert main(["foldcurve", "--c-lambda", "100", "--c-lambda-stop", "4000", "--out", out]) == 2
+    assert "foldcurve has no --c-lambda" in capsys.readouterr().err
+    assert main(["neutral", "--re-start", "400", "--re-stop", "500", "--out", out]) == 2
+    assert "--c-lambda" in capsys.readouterr().err
+
+
+def test_curve_mass_has_the_wall_terms(coarse):
+    """ChannelTwoParameters.mass is the model's B with the parameters: wall damping adds
+    c_d M_b in the beam rows (solvers/wall.py), as in bifurc.stability."""
+    from bifurc.curves import ChannelTwoParameters
+    par = make_parameters(re=200.0, c_lambda=1600.0, wall_damping=0.3)
+    problem = ChannelTwoParameters(coarse, par)
+    U = coarse.model.zero_state()
+    p = np.array([200.0, 1600.0])
+    B = problem.mass(U, p)
+    assert abs(B - coarse.model.mass(U, par)).max() == 0.0
+    undamped = ChannelTwoParameters(coarse, par.replace(wall_damping=0.0)).mass(U, p)
+    difference = (B - undamped).tocoo()
+    assert difference.nnz > 0
+    beam_rows = set(range(coarse.model.n)[coarse.model.b_slice])
+    assert set(difference.row[np.abs(difference.data) > 0]) <= beam_rows
+
+
+def test_progress_is_one_flushed_line_per_point(capsys):
+    """One line per accepted point with its LU count (from statistics["curve_lu"])."""
+    class FakeBranch:
+        params = [1600.0, 1650.0]
+        observables = {"p1": [205.0, 204.9]}
+        newton_iterations = [0, 3]
+        statistics = {"curve_lu": 5}
+
+        def __len__(self):
+            return 2
+    callback = curve_commands._progress("fold")
+    callback(FakeBranch())
+    FakeBranch.statistics = {"curve_lu": 6}
+    callback(FakeBranch())
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 2
+    assert "c_lambda =  1650.000000" in lines[1] and "LU 5" in lines[0] and "LU 1" in lines[1]
+
+
+def test_resume_refuses_contradicting_options(tmp_path, capsys):
+    """--resume with an option that contradicts the curves file is refused, naming both
+    (bifurc.resume_check), before anything runs."""
+    path = tmp_path / "n.json"
+    path.write_text(json.dumps({"command": "neutral", "finished": False, "arguments": {
+        "c_lambda": 100.0, "re_start": 400.0, "re_stop": 500.0, "branch": "lower",
+        "c_lambda_range": "10,4000", "re_max": 1000.0, "ds": 5.0, "backend": "arpack",
+        "band": "1.5,3", "nev": 6, "max_steps": 300, "p_e": 1.95, "law": "new",
+        "outlet": "parallel", "wall_mass": 0.0, "wall_damping": 0.0, "mesh": "coarse"}}))
+    assert main(["neutral", "--resume", str(path), "--mesh", "medium"]) == 2
+    assert "--mesh medium contradicts the file's mesh = coarse" in capsys.readouterr().err
+    assert main(["neutral", "--resume", str(path), "--c-lambda-range", "10,300"]) == 2
+    assert "--c-lambda-range 10,300 contradicts" in capsys.readouterr().err

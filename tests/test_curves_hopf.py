@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from continuation import ContinuationParameters, HopfCurveProblem, hopf_curve
+from continuation.codim2 import borders_path
 from curve_problems import BogdanovTakensNormalForm, BrusselatorDAE, StateDependentMass
 from taylor import ratios, taylor_remainders
 
@@ -95,3 +96,48 @@ def test_channel_hopf_system_taylor():
                                    np.append(dx, dp2), derivative,
                                    eps0=2e-3 if part == "u" else 1e-2, rows=[n, n + 1])
         assert all(3.6 < q < 4.4 for q in ratios(rem)), (part, ratios(rem))
+
+
+def test_killed_hopf_curve_resumes_point_by_point(tmp_path):
+    """The Brusselator's Hopf curve killed after 4 points and resumed from its file: the
+    complex borders come back from the side file and the curve repeats the uninterrupted
+    one entry by entry (still on b = 1 + a^2, omega = a)."""
+    pb = BrusselatorDAE()
+
+    def run(name, callback=None, resume=None):
+        params = ContinuationParameters(ds=0.05, ds_max=0.2, p_max=2.0, max_steps=100,
+                                        save_path=str(tmp_path / name))
+        return hopf_curve(pb, pb.steady(1.0, 2.0) + 0.01, 2.02, 1.0, 0.97,
+                          None if resume else params, callback=callback, resume=resume)[0]
+    def recorder(name, borders, then=None):
+        def callback(branch):
+            with np.load(borders_path(str(tmp_path / name))) as data:
+                borders[int(data["index"])] = np.concatenate([data["b"], data["c"]])
+            if then is not None:
+                then(branch)
+        return callback
+    reference_borders, resumed_borders = {}, {}
+    reference = run("reference.npz", callback=recorder("reference.npz", reference_borders))
+    count = {"n": 0}
+
+    def kill(branch):
+        count["n"] += 1
+        if count["n"] == 4:
+            raise KeyboardInterrupt
+    with pytest.raises(KeyboardInterrupt):
+        run("killed.npz", callback=kill)
+    resumed = run("killed.npz", resume=str(tmp_path / "killed.npz"),
+                  callback=recorder("killed.npz", resumed_borders))
+    assert resumed.statistics["resumed_borders"] == "borders of the last point restored"
+    # the same complex borders (phase included: c^H v = 1 fixes the phase of v from c)
+    assert sorted(resumed_borders) == list(range(5, len(reference)))
+    for index, borders in resumed_borders.items():
+        np.testing.assert_allclose(borders, reference_borders[index], rtol=0, atol=1e-10)
+    assert len(resumed) == len(reference) > 6
+    for key in ("p1", "omega"):
+        np.testing.assert_allclose(resumed.observable(key), reference.observable(key),
+                                   rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(resumed.p, reference.p, rtol=1e-12, atol=1e-12)
+    assert list(resumed.newton_iterations) == list(reference.newton_iterations)
+    a, b = resumed.p, resumed.observable("p1")
+    assert np.max(np.abs(b - 1 - a**2)) < 1e-8

@@ -1,14 +1,18 @@
 """The Hopf points this model has: c_lambda = 100, lower (collapsed) branch (REFERENCE.md).
 
 Coarse regression pins (this code's own values, parallel outlet), from
-`bifurc branch --c-lambda 100 --re-start 400 --re-stop 500 --stability` on coarse: three
+`bifurc branch --c-lambda 100 --re-start 400 --re-stop 500 --stability` on coarse: four
 complex pairs cross into the right half plane,
 
-    Re 429.832601, omega 0.914448;   Re 448.097330, omega 0.641054;   Re 457.778571, omega 1.329928
+    Re 429.832601, omega 0.914448;   Re 448.097330, omega 0.641054;
+    Re 457.778571, omega 1.329928;   Re 470.548844, omega 0.393729
 
-and the unstable count goes 0 -> 2 -> 4 -> 6.  The first one is found independently by the
+and the unstable count goes 0 -> 2 -> 4 -> 6 -> 8.  The fourth lay between the trusted
+discs of the targets 0 and 1i and was missed until the band search covered the axis
+(bifurc.stability.AXIS_STRIP).  The first and the fourth are found independently by the
 minimally augmented Hopf system of continuation/hopfcurve.py (bifurc neutral): Re 429.8326,
-omega 0.91445.  Here: a short trace across the first one.
+omega 0.91445; Re 470.548844, omega 0.393729.  Here: short traces across both.
+(These coarse points are not converged in the mesh: medium has none of them; README.)
 """
 import numpy as np
 import pytest
@@ -17,6 +21,7 @@ from bifurc.branches import branch_summary, trace_branch
 from bifurc.params import make_parameters
 
 FIRST_HOPF = (429.832601, 0.914448)
+GAP_HOPF = (470.548844, 0.393729)     # between the discs of the targets 0 and 1i
 
 
 def _backend():
@@ -60,3 +65,20 @@ def test_critical_eigenvector(coarse, across_first_hopf):
     phi = sp.data["eigenvector_real"] + 1j * sp.data["eigenvector_imag"]
     r = J @ phi - 1j * sp.data["omega"] * (B @ phi)
     assert np.linalg.norm(r) < 1e-6 * np.linalg.norm(J @ phi)
+
+
+def test_the_hopf_point_between_two_targets_is_found(coarse, tmp_path):
+    """The default band (targets 0, 1i, 2i, 3i) leaves the axis near 0.4i outside its
+    trusted discs at these states; the band search adds targets there and the crossing of
+    the pair 0.3937i is located (and the count goes 6 -> 8)."""
+    par = make_parameters(re=468.0, c_lambda=100.0)
+    b = trace_branch(coarse, par, 468.0, 473.0, ds=3.0, out=str(tmp_path / "g.npz"),
+                     stability={"nev": 6, "band": (3.0, 4), "backend": _backend()})
+    s = branch_summary(b)
+    hopf = [sp for sp in s["special_points"] if sp["kind"] == "hopf"]
+    assert len(hopf) == 1 and hopf[0]["stability"] == "lost" and abs(hopf[0]["mu_real"]) < 1e-6
+    assert hopf[0]["re"] == pytest.approx(GAP_HOPF[0], rel=1e-6)
+    assert hopf[0]["omega"] == pytest.approx(GAP_HOPF[1], rel=1e-5)
+    counts = [p["unstable_count"] for p in s["points"]]
+    assert counts[0] == 6 and counts[-1] == 8
+    assert "strip |Re mu| <= 0.05" in s["statistics"]["eigen_band"]

@@ -92,3 +92,20 @@ def test_newton_failure_reports_history(coarse):
     for block in ("momentum", "no-slip", "continuity", "beam"):
         assert block in text
     assert len(err.value.result.history) == 3
+
+
+@pytest.mark.slow
+def test_soft_wall_reached_past_its_limit_points(coarse):
+    """c_lambda = 10 (issue: steady states for c_lambda in [10, 1e12]).  At the usual start,
+    Re = 50, the soft wall inflates (y_max 3.6 at c_lambda 15) until the parameter path
+    stalls near c_lambda 14.9; the second route takes the path at solvers.steady.FLAT_RE,
+    where the wall is nearly flat, and the trace in Re from there passes every limit point
+    (six on coarse, measured: 210.748, 204.244, 207.078, 207.033, 207.657, 207.384) to
+    Re = 300.  Checks: converged, a collapsed but open wall (0 < y_min < 0.6) and the
+    consistent energy budget closing."""
+    from solvers.steady import FLAT_RE
+    st = coarse.steady(make_parameters(re=300.0, c_lambda=10.0))
+    assert st.newton["start_re"] == FLAT_RE and st.newton["residual"] < 1e-11
+    assert len(st.newton["folds_passed"]) >= 2 and len(st.newton["folds_passed"]) % 2 == 0
+    assert st.branch == "lower" and 0.0 < st.observables["y_min"] < 0.6
+    assert abs(st.energy["imbalance_consistent"]) < 1e-9
