@@ -110,8 +110,9 @@ def build_parser():
     _model_args(p)
     p.set_defaults(run=c.run_stability)
 
-    p = sub.add_parser("plot", help="figure of a branch file (bifurcation diagram)")
-    p.add_argument("file", help="a branch file written by `bifurc branch`")
+    p = sub.add_parser("plot", help="figure of a branch, cycle, orbit or curves file")
+    p.add_argument("file", help="a file of `bifurc branch` (bifurcation diagram), `cycle`, `orbit` "
+                   "or `foldcurve`/`neutral` (the Re-c_lambda plane)")
     p.add_argument("--out", metavar="PNG", help="figure path (default: FILE with .png)")
     p.set_defaults(run=c.run_plot)
 

@@ -383,7 +383,7 @@ def run_plot(args):
         path = plot_file(args.file, args.out)
     except Exception as err:        # unreadable file, another kind of file, bad --out
         why = "not a numpy .npz file" if "pickled" in str(err) else first_line(err)[:160]
-        raise ParameterError(f"plot: cannot plot {args.file} (a branch file, cycle checkpoint or "
-                             f"curves file is needed): {type(err).__name__}: {why}") from None
+        raise ParameterError(f"plot: cannot plot {args.file} (a branch file, cycle checkpoint, "
+                             f"orbit file or curves file is needed): {type(err).__name__}: {why}") from None
     print(f"wrote {path}")
     return 0
