@@ -61,6 +61,10 @@ if _MKL is not None:
     _pardisoinit = _MKL.pardisoinit
     _pardisoinit.restype = None
     _pardisoinit.argtypes = [ctypes.POINTER(ctypes.c_int64), _ip, _ip]
+    try:
+        _MKL_THREADS = max(1, int(_MKL.mkl_get_max_threads()))
+    except AttributeError:
+        _MKL_THREADS = 1
 
 
 def available_backends():
@@ -179,6 +183,12 @@ class _PardisoPattern:
         _pardisoinit(self.pt.ctypes.data_as(ctypes.POINTER(ctypes.c_int64)),
                      ctypes.byref(ctypes.c_int32(self.mtype)), self.iparm.ctypes.data_as(_ip))
         self.iparm[34] = 1                            # zero-based indices
+        # conditional numerical reproducibility for this many threads: the threaded
+        # factorisation gives the same bits on every run (without it two runs of the
+        # coarse c_lambda = 1600 trace differed by 2e-9 from the fifth point on and by
+        # 5e-5 in Re past the folds, so a resumed trace was not the uninterrupted one;
+        # with it they are bitwise equal, measured no slower)
+        self.iparm[33] = _MKL_THREADS
         # no automatic iterative refinement (pardisoinit asks for two steps, i.e. three
         # solves per call): Factorization.solve checks the backward error of every solve
         # and refines itself only when needed

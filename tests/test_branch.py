@@ -129,15 +129,8 @@ def test_killed_run_resumes_without_losing_a_point(coarse, coarse_branch, tmp_pa
     saved = Branch.load(path)
     assert len(saved) == 14 and saved.stop_reason.startswith("interrupted")
     resumed = trace_branch(coarse, None, None, None, resume=str(path))
-    # Entry by entry.  Not bitwise: the chord corrector stops at its tolerance with linear
-    # convergence, and PARDISO's threaded factorisation is not bitwise reproducible (two
-    # factorisations of one coarse Jacobian differed by 3.6e-12 in a solve, measured), so
-    # the step sizes of the resumed run differ in their last digits; the points then agree
-    # to about 1e-7 and the refined folds (quadratic Newton) to round-off.  (Measured: in a
-    # fresh process with one MKL thread the resumed trace is bitwise the uninterrupted one;
-    # here, two threads and a warm factorisation cache, 1.2e-7 relative, 2.5e-5 in Re.)
     assert len(resumed) == len(branch)
-    np.testing.assert_allclose(resumed.params, branch.params, rtol=1e-6)
+    np.testing.assert_allclose(resumed.params, branch.params, rtol=1e-10)
     assert [sp.param for sp in resumed.folds] == pytest.approx([sp.param for sp in branch.folds], rel=1e-10)
 
 

@@ -102,7 +102,7 @@ def test_continuation_failure_saves_and_resumes_to_the_uninterrupted_trace(trace
     """An error the engine cannot handle (here: the residual assembly raises past Re 42):
     the engine saves the points and stops; exit 1, one line naming the last point and the
     file; --resume then finishes the trace, which agrees entry by entry with the
-    uninterrupted one (rtol 1e-6, as tests/test_branch.py explains)."""
+    uninterrupted one (rtol 1e-10: the factorisations are reproducible, solvers/linear.py)."""
     path = tmp_path / "b.npz"
     with monkeypatch.context() as m:
         fail_beyond(m, 42.0, RuntimeError("assembly failed"))
@@ -118,8 +118,8 @@ def test_continuation_failure_saves_and_resumes_to_the_uninterrupted_trace(trace
     assert main(["branch", "--resume", str(path)]) == 0
     resumed, reference = Branch.load(path), Branch.load(trace)
     assert len(resumed) == len(reference)
-    np.testing.assert_allclose(resumed.params, reference.params, rtol=1e-6)
-    np.testing.assert_allclose(resumed.observables["y_min"], reference.observables["y_min"], rtol=1e-6)
+    np.testing.assert_allclose(resumed.params, reference.params, rtol=1e-10)
+    np.testing.assert_allclose(resumed.observables["y_min"], reference.observables["y_min"], rtol=1e-10)
 
 
 def test_a_residual_that_is_not_finite_shortens_the_step(tmp_path, monkeypatch, capsys):
