@@ -27,7 +27,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .twoparam import TwoParameterProblem, extended_weights, refined_solve
+from .twoparam import BorderedCurveBorders, TwoParameterProblem, extended_weights, refined_solve
 
 __all__ = ["HopfCurveProblem"]
 
@@ -38,7 +38,7 @@ class _HopfPoint:
         self.derivatives = None      # (g_u, g_p1, g_p2, g_omega), complex
 
 
-class HopfCurveProblem:
+class HopfCurveProblem(BorderedCurveBorders):
     """The Hopf system as a one-parameter problem for continuation.continuation.
 
     problem: a two-parameter problem with mass(u, p) (continuation.twoparam); its factorize,
@@ -168,34 +168,6 @@ class HopfCurveProblem:
         obs = self.base.observables(u, np.array([p1, p2]))
         obs.update(p1=float(p1), omega=float(omega))
         return obs
-
-    # ---------------------------------------------------------------- between points
-    def restore_borders(self, b, c):
-        """Set the borders b, c as they are (e.g. read back from a saved curve's record)."""
-        self.b, self.c = np.array(b), np.array(c)
-        self._cache.clear()
-
-    def update_borders(self, x, p2):
-        """b, c <- the unit adjoint and null vectors at (x, p2); called after each point.
-        The next step's first bordered solve then gets a fresh LU (at its predicted point;
-        the chord corrector factorises M there anyway): the step starts from the same
-        factorisation whether the run went on or was resumed from its file with its
-        borders (prepare_resume). Refining from an older LU instead makes a resumed run
-        differ by rounding, which the step control (contraction estimates, iteration
-        counts) turns into different steps (measured on the coarse channel's fold curve:
-        c_lambda off by 2.4e-3 at point 20 of 24)."""
-        point = self.point(x, p2)
-        self._set_borders(point.v, point.w)
-        self._reference = None
-
-    def prepare_resume(self, x, p2):
-        """Before a resumed run goes on from the accepted point (x, p2), borders restored:
-        the point's bordered solve (which the engine evaluates there first) is done now,
-        and no LU is kept as reference, as in the uninterrupted run after update_borders."""
-        self._reference = None
-        self._cache.clear()
-        self.point(x, p2)
-        self._reference = None
 
     def eigenvectors(self, x, p2):
         """(v, y): unit right eigenvector and left eigenvector (y^H (J - i omega B) = 0)."""

@@ -38,7 +38,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 __all__ = ["TwoParameterProblem", "ComplexSuperLU", "LowRankBorderedFactorization",
-           "COMPLEX_STEP"]
+           "COMPLEX_STEP", "BorderedCurveBorders"]
 
 COMPLEX_STEP = 1e-30
 
@@ -252,3 +252,38 @@ def refined_solve(M, factor, rhs, transpose=False, tol=1e-13, max_iterations=12,
             return x if size <= rounding_floor * scale else None
         previous = size
     return x if size <= rounding_floor * scale else None
+
+
+class BorderedCurveBorders:
+    """What a minimally augmented curve system (FoldCurveProblem, HopfCurveProblem) does
+    between accepted points: its borders b, c updated, restored from a saved curve, and the
+    state prepared for a resumed run.  The system provides point(x, p2) (its bordered
+    solve, cached in _cache), _set_borders(v, w) and _reference (the LU refined from)."""
+
+    def restore_borders(self, b, c):
+        """Set the borders b, c as they are (e.g. read back from a saved curve's record)."""
+        self.b, self.c = np.array(b), np.array(c)
+        self._cache.clear()
+
+    def update_borders(self, x, p2):
+        """b, c <- the unit adjoint and null vectors at (x, p2); called after each point.
+        The next step's first bordered solve then gets a fresh LU (at its predicted point;
+        the chord corrector factorises M there anyway): the step starts from the same
+        factorisation whether the run went on or was resumed from its file with its
+        borders (prepare_resume). Refining from an older LU instead makes a resumed run
+        differ by rounding, which the step control (contraction estimates, iteration
+        counts) turns into different steps (measured on the coarse channel's fold curve:
+        c_lambda off by 2.4e-3 at point 20 of 24)."""
+        point = self.point(x, p2)
+        self._set_borders(point.v, point.w)
+        self._reference = None
+
+    def prepare_resume(self, x, p2):
+        """Before a resumed run goes on from the accepted point (x, p2), borders restored:
+        the point's bordered solve (which the engine evaluates there first) is done now,
+        and no LU is kept as reference, as in the uninterrupted run after update_borders."""
+        self._reference = None
+        self._cache.clear()
+        self.point(x, p2)
+        self._reference = None
+
