@@ -9,7 +9,9 @@ channel Jacobian measured in the same run (solvers.linear.factorize, the default
            (default 100) from a stability trace RE0 -> RE1 (default 420 -> 440; steady state
            by bifurc.reach from low Re through the limit points), each continued over
            c_lambda LO - HI (default 30 - 300) while Re <= 1000, at most MAX points a curve.
-           BAND=omega_max,n in the environment sets the eigen targets (default 1.5,3).
+           BAND=omega_max,n in the environment sets the eigen targets (default 1.5,3);
+           ZERO_HOPF=nev switches the curves' zero-Hopf test on (bifurc.curves
+           NearAxisSpectrum with nev eigenvalues per target; its LUs are in the counts).
 
 Per accepted curve point: LU factorisations (counted at the curve problem's factorize; real
 and complex separately) and wall time / one LU; totals in LU equivalents, the trace apart.
@@ -111,12 +113,16 @@ def measure(job):
                                        re_max=1000.0, callback=counting(rows, stamp), log=log,
                                        stability={"nev": 6, "band": (band[0], int(band[1])),
                                                   "backend": backend},
-                                       checkpoint=stem, max_steps=max_steps)
+                                       checkpoint=stem, max_steps=max_steps,
+                                       zero_hopf=({"nev": int(os.environ["ZERO_HOPF"]),
+                                                   "backend": backend}
+                                                  if os.environ.get("ZERO_HOPF") else None))
         h = result["hopf"][0] if result["hopf"] else None
         hopf_states = [sp for sp in result["trace"].special_points if sp.kind == "hopf"]
         state = hopf_states[0].state if hopf_states else result["trace"].resume["u"][:ch.model.n]
         state_par = par.replace(re=h[0] if h else re0)
-        extra = {"hopf_at_start": result["hopf"], "c_lambda_range": (lo, hi)}
+        extra = {"hopf_at_start": result["hopf"], "c_lambda_range": (lo, hi), "band": band,
+                 "zero_hopf_nev": os.environ.get("ZERO_HOPF")}
     total = time.perf_counter() - t0
     lu_first, lu = one_lu(ch, state, state_par)
     for r in rows:

@@ -6,6 +6,9 @@ Variants:
   default          parallel outlet, new law, full B (MODEL.md)
   traction-free    the traction-free outlet (its own steady state)
   old law          Cai & Luo's bending law (its own steady state)
+  pointwise load   the beam load from the pointwise fluid stress at the beam's Gauss points
+                   instead of the consistent reaction (FluidBeamModel(load="pointwise"); its
+                   own steady state, Newton from the default one; no added mass in B)
   no ALE in B      B without the mesh-velocity block "uD" (which also removes the ALE part
                    of the added mass, since the beam rows hold the beam nodes' momentum rows)
   m = ...          wall mass (MODEL.md "Optional wall effects"), default steady state
@@ -21,10 +24,12 @@ pair with 0.5 <= Im mu < 2.5.  Sensitivity: d Re(mu) / d ingredient as the slope
 default to the smallest value of m or c_d; for the switches, the change Delta Re(mu).
 
     python3 benchmarks/dynamics_sensitivity.py --levels coarse,medium --out dyn.json
+    python3 benchmarks/dynamics_sensitivity.py --levels medium --variants "default,pointwise load"
 """
 from __future__ import annotations
 
 import argparse
+import copy
 import json
 import time
 
@@ -36,6 +41,9 @@ from bifurc.problem import ChannelProblem
 from bifurc.reach import steady_at
 from bifurc.stability import spectrum
 from solvers import fluid as fl
+from solvers.model import FluidBeamModel
+from solvers.observables import Observer
+from solvers.steady import solve_steady
 
 CASES = [(1600.0, 199.0, "upper"), (1600.0, 216.0, "lower"), (500.0, 196.0, "upper")]
 MASSES = (0.01, 0.1, 1.0, 10.0)
@@ -77,14 +85,28 @@ def measure(problem, U, par, backend, band):
             "eigenvalues": [complex(z) for z in sp.eigenvalues], "max_residual": float(np.max(sp.residuals))}
 
 
-def run_level(level, backend, log, band=None, cases=CASES, save=None):
+def pointwise_channel(ch):
+    """The channel of `ch` with the pointwise-stress beam load (same mesh)."""
+    pw = copy.copy(ch)
+    pw.model = FluidBeamModel(ch.cmesh, load="pointwise")
+    pw.observer = Observer(pw.model)
+    return pw
+
+
+def run_level(level, backend, log, band=None, cases=CASES, save=None, only=None):
+    """only: the variant names to measure (None: all)."""
     ch, chm = Channel(level), Channel(level, wall_inertia=True)
+    chp = pointwise_channel(ch) if only is None or "pointwise load" in only else None
+    want = lambda name: only is None or name in only
     rows = []
     for c_lambda, re, branch in cases:
         base = make_parameters(re=re, c_lambda=c_lambda)
         steady = {}
         for key, par in (("default", base), ("traction-free", base.replace(outlet="traction-free")),
                          ("old law", base.replace(law="old"))):
+            tf_mass = key == "traction-free" and any(want(f"tf, m = {m:g}") for m in MASSES)
+            if not (want(key) or tf_mass):
+                continue
             t = time.perf_counter()
             U, label, _ = steady_at(ch, par, branch)
             if label != branch:
@@ -94,6 +116,13 @@ def run_level(level, backend, log, band=None, cases=CASES, save=None):
                 f"y_min {ch.observables(U)['y_min']:.4f}")
         variants = [(k, ChannelProblem(ch, par), U, par) for k, (U, par) in steady.items()]
         U0, _ = steady["default"]
+        if chp is not None:
+            t = time.perf_counter()
+            Upw = solve_steady(chp.model, base, U0, tol=1e-9).x
+            log(f"{level} {c_lambda:g}/{re:g}/{branch} pointwise load: steady in {time.perf_counter() - t:.0f} s, "
+                f"y_min {chp.observables(Upw)['y_min']:.4f}, max |q - q_default| "
+                f"{np.max(np.abs(Upw[ch.model.b_slice] - U0[ch.model.b_slice])):.2e}")
+            variants.append(("pointwise load", ChannelProblem(chp, base), Upw, base))
         variants.append(("no ALE in B", NoALEProblem(ch, base), U0, base))
         for m in MASSES:
             par = base.replace(wall_mass=m)
@@ -101,12 +130,14 @@ def run_level(level, backend, log, band=None, cases=CASES, save=None):
         for c in DAMPINGS:
             par = base.replace(wall_damping=c)
             variants.append((f"c_d = {c:g}", ChannelProblem(ch, par), U0, par))
-        if (c_lambda, re) == (1600.0, 199.0):
+        if (c_lambda, re) == (1600.0, 199.0) and "traction-free" in steady:
             Utf, ptf = steady["traction-free"]
             for m in MASSES:
                 par = ptf.replace(wall_mass=m)
                 variants.append((f"tf, m = {m:g}", ChannelProblem(chm, par), extend(chm.model, Utf), par))
         for name, problem, U, par in variants:
+            if not want(name):
+                continue
             r = measure(problem, U, par, backend, band)
             row = {"level": level, "c_lambda": c_lambda, "re": re, "branch": branch, "variant": name,
                    "dofs": int(problem.model.n), **r}
@@ -129,10 +160,13 @@ def sensitivities(rows):
         by = {r["variant"]: r for r in rows if keyf(r) == key}
         w0 = by["default"]["wall"].real
         d = {"level": key[0], "c_lambda": key[1], "re": key[2], "branch": key[3], "wall_default": w0}
-        for k in ("traction-free", "old law", "no ALE in B"):
-            d[f"delta {k}"] = by[k]["wall"].real - w0
-        d["dRe/dm (m 0->0.01)"] = (by["m = 0.01"]["wall"].real - w0) / 0.01
-        d["dRe/dc_d (0->0.1)"] = (by["c_d = 0.1"]["wall"].real - w0) / 0.1
+        for k in ("traction-free", "old law", "pointwise load", "no ALE in B"):
+            if k in by:
+                d[f"delta {k}"] = by[k]["wall"].real - w0
+        if "m = 0.01" in by:
+            d["dRe/dm (m 0->0.01)"] = (by["m = 0.01"]["wall"].real - w0) / 0.01
+        if "c_d = 0.1" in by:
+            d["dRe/dc_d (0->0.1)"] = (by["c_d = 0.1"]["wall"].real - w0) / 0.1
         out.append(d)
     return out
 
@@ -144,7 +178,10 @@ def main():
     ap.add_argument("--out", default="dynamics_sensitivity.json")
     ap.add_argument("--band", help="OMEGA_MAX,N: the stability band instead of the two targets")
     ap.add_argument("--cases", help="indices into CASES, e.g. 0,2 (default all)")
+    ap.add_argument("--variants", help="comma-separated variant names to measure (default all; "
+                    "the default is always computed: the others' reference)")
     args = ap.parse_args()
+    only = None if args.variants is None else set(args.variants.split(",")) | {"default"}
     band = None if args.band is None else (float(args.band.split(",")[0]), int(args.band.split(",")[1]))
     cases = CASES if args.cases is None else [CASES[int(k)] for k in args.cases.split(",")]
     rows = []
@@ -163,7 +200,7 @@ def main():
         return sens
 
     for level in args.levels.split(","):
-        rows += run_level(level, args.backend, lambda s: print(s, flush=True), band, cases, save)
+        rows += run_level(level, args.backend, lambda s: print(s, flush=True), band, cases, save, only)
     sens = save([])
     print(f"\n{'level':7s} {'case':18s} {'variant':16s} {'slow mode':>20s} {'wall mode':>20s}")
     for r in rows:

@@ -10,6 +10,7 @@ import time
 
 import numpy as np
 
+from bifurc.accuracy import richardson
 from bifurc.branches import trace_branch
 from bifurc.channel import Channel
 from bifurc.params import make_parameters
@@ -24,18 +25,6 @@ def folds_on(level, scale, re_start=201.0, re_stop=202.8, re_guess=200.0):
     return {"level": ch.level, "triangles": ch.cmesh.n_triangles, "beam_elements": ch.cmesh.n_beam_elements,
             "dofs": int(ch.model.n), "folds": folds, "seconds": time.perf_counter() - t,
             "y_min": [sp.observables["y_min"] for sp in sorted(b.folds, key=lambda s: -s.param)]}
-
-
-def richardson(h, v):
-    """Order and limit from three (h, v) pairs, h decreasing, any ratios."""
-    from scipy.optimize import brentq
-    r = (v[0] - v[1]) / (v[1] - v[2])
-    f = lambda p: (h[0] ** p - h[1] ** p) / (h[1] ** p - h[2] ** p) - r
-    try:
-        p = brentq(f, 0.1, 10.0)
-    except ValueError:
-        return float("nan"), float("nan")
-    return p, v[2] - (v[1] - v[2]) / ((h[1] / h[2]) ** p - 1)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,11 @@ coarse Hopf points are not used to look for the medium ones, so a crossing that 
 one level only shows as such.  The table matches crossings of neighbouring levels by
 (Re, omega) and prints the differences.  Writes benchmarks/hopf_convergence.json.
 
-    .venv/bin/python benchmarks/hopf_convergence.py [coarse medium fine]
+    .venv/bin/python benchmarks/hopf_convergence.py [coarse medium fine:455]
+
+LEVEL:RE starts that level's trace at RE instead of 400 (the fine trace is long; its unstable
+count at the start, recorded in every row, shows that no crossing lies below RE).  Rows of
+levels not named are kept from the existing JSON, so levels can be run one at a time.
 
 The same run from the command line, per level:
     bifurc branch --c-lambda 100 --re-start 400 --re-stop 500 --stability --band 4,5 \
@@ -39,17 +43,20 @@ def hopf_rows(branch, level, seconds, dofs):
     return rows
 
 
-def level_hopf_points(level):
+def level_hopf_points(level, re_start=RE_START):
     ch = Channel(level)
     t = time.perf_counter()
-    par = make_parameters(re=RE_START, c_lambda=C_LAMBDA)
-    b = trace_branch(ch, par, RE_START, RE_STOP, ds=DS, stability=STABILITY,
+    par = make_parameters(re=re_start, c_lambda=C_LAMBDA)
+    b = trace_branch(ch, par, re_start, RE_STOP, ds=DS, stability=STABILITY,
                      log=lambda m: print(m, file=sys.stderr, flush=True))
     sec = time.perf_counter() - t
     unstable = [p.get("unstable_count") for p in branch_summary(b)["points"]]
-    print(f"{level} ({ch.model.n} dofs): {len(b)} points, {sec:.0f} s, unstable counts {unstable}",
-          flush=True)
-    return hopf_rows(b, level, sec, int(ch.model.n))
+    print(f"{level} ({ch.model.n} dofs): {len(b)} points from Re {re_start:g}, {sec:.0f} s, "
+          f"unstable counts {unstable}", flush=True)
+    rows = hopf_rows(b, level, sec, int(ch.model.n))
+    for r in rows:
+        r["re_start"], r["unstable_at_start"] = re_start, unstable[0]
+    return rows
 
 
 def matched(rows, a, b, tol_re=5.0, tol_omega=0.3):
@@ -68,20 +75,25 @@ def matched(rows, a, b, tol_re=5.0, tol_omega=0.3):
 
 
 if __name__ == "__main__":
-    levels = sys.argv[1:] or ["coarse", "medium", "fine"]
-    rows = []
-    for level in levels:
-        new = level_hopf_points(level)
+    runs = [(a.split(":")[0], float(a.split(":")[1]) if ":" in a else RE_START)
+            for a in sys.argv[1:] or ["coarse", "medium", "fine"]]
+    levels = [lv for lv, _ in runs]
+    out = "benchmarks/hopf_convergence.json"
+    # rows of the levels not rerun are kept, so levels can be run one at a time (fine is long)
+    rows = [r for r in json.load(open(out)) if r["level"] not in levels] if os.path.exists(out) else []
+    for level, re_start in runs:
+        new = level_hopf_points(level, re_start)
         rows += new
         for r in new:
             print(json.dumps(r), flush=True)
-        with open("benchmarks/hopf_convergence.json", "w") as f:
+        with open(out, "w") as f:
             json.dump(rows, f, indent=1)
     print(f"{'level':>7} {'Re':>12} {'omega':>10} {'period':>9} {'|Re mu|':>9}  stability")
     for r in sorted(rows, key=lambda r: (r["level"], r["re"])):
         print(f"{r['level']:>7} {r['re']:12.5f} {r['omega']:10.6f} {r['period']:9.4f} "
               f"{abs(r['mu_real']):9.1e}  {r['stability']}")
-    for a, b in zip(levels, levels[1:]):
+    present = [lv for lv in ("coarse", "medium", "fine") if any(r["level"] == lv for r in rows)]
+    for a, b in zip(present, present[1:]):
         pairs = matched(rows, a, b)
         print(f"{a} -> {b}: {len(pairs)} crossings matched of {sum(r['level'] == a for r in rows)} "
               f"and {sum(r['level'] == b for r in rows)}")

@@ -74,8 +74,9 @@ def main(path, index=None, periods=3):
     t0 = time.perf_counter()
     run = integrate(ChannelDAE(ch, par), U0, 0.0, t_end=(periods + 0.01) * T, dt=T / N, newton_rtol=1e-10)
     seconds = time.perf_counter() - t0
-    # crossings of the orbit's mean p_mid: `bifurc cycle` counts crossings of the steady value,
-    # which this cycle may never cross (its mean shift can exceed its amplitude)
+    # crossings of the orbit's mean p_mid, and (for the record) of the steady value, which
+    # this cycle may never cross: its mean shift can exceed its amplitude (why `bifurc cycle`
+    # now counts crossings of the running mean, bifurc.cycles.oscillation)
     p_s = ch.observables(U_s)["p_mid"]
     cyc = oscillation(run.series["t"], run.series["p_mid"], row["p_mid_mean"])
     cyc_steady_ref = oscillation(run.series["t"], run.series["p_mid"], p_s)

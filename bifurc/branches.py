@@ -9,6 +9,8 @@ killed run resumes from it without losing a point.
 """
 from __future__ import annotations
 
+import numpy as np
+
 from continuation import Branch, ContinuationParameters, continuation
 
 from .channel import Channel
@@ -24,11 +26,20 @@ def channel_settings(channel, par, param="re"):
             "dofs": int(channel.model.n)}
 
 
+def branch_problem(channel, par, name="re"):
+    """The continuation problem of a trace in `name`, rows scaled so that stiff beam rows
+    (c_lambda >~ 1e5) can meet the absolute Newton tolerance (ChannelProblem.scale_rows).
+    The scale is taken at the zero state, so a resumed trace gets the same one (bitwise
+    resume); at the reference stiffness it is 1 (no scaling)."""
+    problem = ChannelProblem(channel, par, name=name)
+    return problem.scale_rows(np.zeros(channel.model.n), float(getattr(par, name)), 1e-9)
+
+
 def problem_from_metadata(meta, channel=None):
     p = meta["params"]
     channel = channel or Channel(check_level(meta["mesh"]))
     par = parameters_from_info(p)
-    return channel, ChannelProblem(channel, par, name=meta.get("parameter", "re"))
+    return channel, branch_problem(channel, par, meta.get("parameter", "re"))
 
 
 def check_range(param, start, stop):
@@ -78,7 +89,7 @@ def trace_branch(channel, par, re_start, re_stop, ds=0.5, out=None, resume=None,
     else:
         check_range(param, re_start, re_stop)
         start = channel.steady(par.replace(**{param: float(re_start)}), log=log, branch=branch)
-        problem = ChannelProblem(channel, start.par, name=param)
+        problem = branch_problem(channel, start.par, param)
     events = ()
     save_path = resume if resume is not None else out
     if stability is not None:

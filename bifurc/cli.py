@@ -10,6 +10,7 @@
     bifurc foldcurve --c-lambda-start 1600 --c-lambda-stop 4000 [--mesh coarse] [--json f]
     bifurc neutral --c-lambda 100 --re-start 420 --re-stop 440 [--branch lower] [--json f]
     bifurc orbit --re 430.3 --c-lambda 100 [--branch lower] [--from-hopf] [--continue-to RE2] [--json f]
+    bifurc accuracy [--quantity folds|p0|hopf|period|all] [--rungs 1,1.5,2] [--steps 20,40,80] [--json f]
     bifurc demo [--out out/]
 
 Every command prints a human table on stdout; --json writes machine-readable results.
@@ -134,6 +135,8 @@ def build_parser():
     from .orbit_commands import add_orbit_command
     add_curve_commands(sub)
     add_orbit_command(sub)
+    from .accuracy import add_accuracy_command
+    add_accuracy_command(sub)
 
     p = sub.add_parser("demo", help="the built-in default job: steady states on the coarse mesh "
                        "at c_lambda = 1600, a figure and a JSON summary")

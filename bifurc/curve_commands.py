@@ -4,7 +4,7 @@
                      [--stop-at-cusp] [MODEL OPTIONS] [--out F.json] [--json F]
     bifurc neutral --c-lambda C --re-start A --re-stop B [--branch lower|upper]
                    [--c-lambda-range LO,HI] [--re-max R] [--band W,N] [--nev K]
-                   [MODEL OPTIONS] [--out F.json] [--json F]
+                   [--zero-hopf [--zero-hopf-nev K]] [MODEL OPTIONS] [--out F.json] [--json F]
     bifurc foldcurve --resume F.json      (or bifurc neutral --resume F.json)
 
 MODEL OPTIONS are those of every command (bifurc.cli._model_args): --p-e, --law, --outlet,
@@ -77,6 +77,11 @@ def add_curve_commands(sub):
     p.add_argument("--band", default="1.5,3", help="OMEGA_MAX,N: eigen targets i omega, omega in "
                    "[0, OMEGA_MAX], of the trace's stability (default 1.5,3)")
     p.add_argument("--nev", type=int, default=6, help="eigenvalues per target (default 6)")
+    p.add_argument("--zero-hopf", action="store_true", help="locate zero-Hopf (fold-Hopf) "
+                   "points on the curves: a real eigenvalue through 0, from shift-invert at "
+                   "0 and i omega at every test (1 real + 1 complex LU more per point)")
+    p.add_argument("--zero-hopf-nev", type=int, default=4, help="eigenvalues per target of "
+                   "the zero-Hopf test (default 4)")
     _model_options(p, trace_c_lambda=True)
     p.set_defaults(run=run_neutral)
 
@@ -100,7 +105,8 @@ def _channel(args, par):
 _RUN_KEYS = {"foldcurve": ("c_lambda_start", "c_lambda_stop", "re_start", "re_stop", "ds",
                            "stop_at_cusp", "max_steps"),
              "neutral": ("c_lambda", "re_start", "re_stop", "branch", "c_lambda_range", "re_max",
-                         "ds", "backend", "band", "nev", "max_steps")}
+                         "ds", "backend", "band", "nev", "max_steps", "zero_hopf",
+                         "zero_hopf_nev")}
 _MODEL_KEYS = ("p_e", "law", "outlet", "wall_mass", "wall_damping", "mesh")
 
 
@@ -175,6 +181,8 @@ def _report(result, kind, args):
                   f"at c_lambda {lowest['c_lambda']:.6g}")
     for sp in result["special_points"]:
         extra = f"  omega = {sp['omega']:.6f}" if "omega" in sp else ""
+        if "real_eigenvalue" in sp:
+            extra += f"  real eigenvalue {sp['real_eigenvalue']:.3e}"
         print(f"  {sp['name']:12s} curve {sp['curve']}: c_lambda = {sp['c_lambda']:.6f}  "
               f"Re = {sp['re']:.6f}{extra}  {'located' if sp['converged'] else 'NOT converged'}")
     cost = {"accepted_points": result["accepted_points"], "lu": result["lu"],
@@ -250,6 +258,11 @@ def run_neutral(args):
             backend = "arpack"
     par = _params(args, args.c_lambda, re=args.re_start)
     band = _band(args.band)
+    zero_hopf = None
+    if getattr(args, "zero_hopf", False):
+        if not (isinstance(args.zero_hopf_nev, int) and args.zero_hopf_nev >= 1):
+            raise ParameterError(f"--zero-hopf-nev must be >= 1 (got {args.zero_hopf_nev!r})")
+        zero_hopf = {"nev": args.zero_hopf_nev, "backend": backend}
     ch = _channel(args, par)
     print(f"neutral curves from the {args.branch} branch at c_lambda = {args.c_lambda:g}, "
           f"Re {args.re_start:g} -> {args.re_stop:g}, mesh = {ch.level} ({ch.model.n} dofs)")
@@ -258,7 +271,7 @@ def run_neutral(args):
                             ds=args.ds, max_steps=_max_steps(args),
                             stability={"nev": args.nev, "band": band, "backend": backend},
                             callback=_progress("hopf"), log=lambda m: print(m, file=sys.stderr),
-                            checkpoint=stem)
+                            checkpoint=stem, zero_hopf=zero_hopf)
     print("Hopf points at c_lambda = %g: %s" % (args.c_lambda, ", ".join(
         f"Re = {r:.6f} (omega {w:.6f})" for r, w in result["hopf"]) or "none"))
     summary = _report(result, "hopf", args)

@@ -19,7 +19,46 @@ from .params import ParameterError, check_positive
 from .problem import ChannelProblem
 
 __all__ = ["ChannelTwoParameters", "fold_curve_of_channel", "neutral_curves", "curve_points",
-           "checkpoint_paths"]
+           "checkpoint_paths", "NearAxisSpectrum"]
+
+
+class NearAxisSpectrum:
+    """Eigenvalues of (J, B) near 0 and near the Hopf pair, for the zero-Hopf test of Hopf
+    curves (the near_axis protocol of continuation.codim2): shift-invert
+    (solvers.eigen.eigs_near) at sigma_0 = -d and sigma_1 = -d + i omega, nev eigenvalues at
+    each, conjugates added. d = offset max(1, omega) keeps both shifted matrices regular:
+    J itself is singular at a zero-Hopf point, J - i omega B all along a Hopf curve.
+    Cost: one real and one complex factorisation per call (through the curve's counted
+    factorize); calls, factorizations, solves and seconds are kept. Each call starts its
+    Krylov runs from the previous call's eigenvectors (eigs_near start=). The pencil is the
+    curve problem's, J = dF/dU (ChannelTwoParameters): its eigenvalues are -mu of
+    bifurc.stability (growth rates mu), so a real eigenvalue +0.03 here is a decaying mode."""
+
+    near_axis = True
+
+    def __init__(self, nev=4, backend="slepc", offset=1e-2, tol=1e-10):
+        if not (isinstance(nev, int) and nev >= 1):
+            raise ParameterError(f"nev must be an integer >= 1 (got {nev!r})")
+        if not offset > 0:
+            raise ParameterError(f"offset must be > 0 (got {offset!r})")
+        self.nev, self.backend, self.offset, self.tol = nev, backend, float(offset), tol
+        self.previous, self.calls, self.factorizations, self.solves = None, 0, 0, 0
+        self.seconds = 0.0
+
+    def targets(self, omega):
+        d = self.offset * max(1.0, abs(omega))
+        return [complex(-d)] + ([complex(-d, abs(omega))] if omega else [])
+
+    def __call__(self, J, B, omega=0.0, factorize=None):
+        from solvers.eigen import eigs_near
+        result = eigs_near(J, B, self.targets(omega), nev=self.nev, backend=self.backend,
+                           tol=self.tol, factorize=factorize, start=self.previous)
+        self.previous = result
+        self.calls += 1
+        self.factorizations += result.factorizations
+        self.solves += result.solves
+        self.seconds += result.seconds
+        return result.eigenvalues
 
 
 
@@ -122,6 +161,11 @@ def _special_rows(branch, curve_index):
                "converged": bool(sp.data.get("converged", False))}
         if "omega" in sp.observables:
             row["omega"] = sp.observables["omega"]
+        if "real_eigenvalue" in sp.data:        # zero-Hopf on a Hopf curve (continuation.codim2)
+            row["real_eigenvalue"] = float(sp.data["real_eigenvalue"])
+        if "eigenvalues_near_axis" in sp.data:
+            row["eigenvalues_near_axis"] = [[float(z.real), float(z.imag)]
+                                            for z in np.asarray(sp.data["eigenvalues_near_axis"])]
         rows.append(row)
     return rows
 
@@ -248,14 +292,17 @@ def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=
 def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
                    c_lambda_range=(10.0, 4000.0), re_max=1000.0, ds=5.0, max_steps=300,
                    stability=None, callback=None, log=None, trace_ds=1.0, u0=None,
-                   checkpoint=None):
+                   checkpoint=None, zero_hopf=None):
     """Hopf points on the `label` branch at c_lambda (a stability trace re_start -> re_stop
     from the steady state on that branch, bifurc.crossings), each continued in (Re,
     c_lambda) both ways across c_lambda_range while Re stays in (0, re_max]. Returns a dict:
     hopf (the one-parameter points), curves (Branch list), special_points, lu and timing
     per accepted point. u0: the steady state at (re_start, c_lambda) on that branch if known
     (else found by bifurc.branches.steady_on_branch). checkpoint: a path stem as for
-    fold_curve_of_channel (a trace killed before its end is traced again; curves go on)."""
+    fold_curve_of_channel (a trace killed before its end is traced again; curves go on).
+    zero_hopf: None (no zero-Hopf test: spectrum=False), or a dict of NearAxisSpectrum
+    options (nev, backend, offset; {} for the defaults): each curve then gets the zero-Hopf
+    event (a real eigenvalue through 0), at 1 real + 1 complex LU per test evaluation."""
     from continuation import continuation
     from .branches import continuation_parameters, steady_on_branch
     from .crossings import CrossingMonitor
@@ -289,7 +336,8 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
                 continue
             path = curve_path(len(curves))
             done = _finished(path)
-            weights = dict(p1_weight=1.0, omega_weight=1e4, state_weight=1e4, spectrum=False,
+            spectrum = False if zero_hopf is None else NearAxisSpectrum(**zero_hopf)
+            weights = dict(p1_weight=1.0, omega_weight=1e4, state_weight=1e4, spectrum=spectrum,
                            callback=callback)
             try:
                 if done:
@@ -305,6 +353,11 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
                                            abs(h.data["omega"]), prm, **weights)
             except Exception as exc:             # a numerical failure ends this curve only
                 branch = _failed(path, exc, log)
+            if spectrum:                             # the zero-Hopf test's share of the LUs
+                branch.statistics.update(spectrum_calls=spectrum.calls,
+                                         spectrum_factorizations=spectrum.factorizations,
+                                         spectrum_solves=spectrum.solves,
+                                         spectrum_seconds=spectrum.seconds)
             curves.append(branch)
     elapsed = time.perf_counter() - t_curves
     points = sum(b.statistics["accepted_steps"] for b in curves)

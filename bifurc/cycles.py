@@ -10,7 +10,8 @@ P_e together with the stored energies whose time derivatives they are.
 Start (MODEL.md): "perturb" takes the steady state of the same branch at c_lambda increased
 by 1 % (the original recipe), "hopf" the steady state plus a small multiple of the real part
 of the least stable complex eigenvector.  The run stops when the oscillation of p_mid has
-saturated (relative change of its amplitude per period below sat_tol), decayed (amplitude
+saturated (relative change of its amplitude per period below sat_tol; cycles counted
+about the running mean of p_mid, see oscillation), decayed (amplitude
 below decay_ratio times its first value), or at the requested number of periods / t_end.
 """
 from __future__ import annotations
@@ -67,27 +68,43 @@ class ChannelDAE:
         return row
 
 
-def oscillation(t, x, ref):
-    """Cycles of x(t) about ref: upward crossings, the period between them, and the amplitude
-    (max - min)/2 of each completed cycle.  A crossing counts only after x has gone below ref
-    by a tenth of the swing seen since the previous crossing (hysteresis against the ripple
-    of faster, decaying modes; relative, so decaying and growing cycles are both seen)."""
-    d = np.asarray(x) - ref
-    t = np.asarray(t)
-    ups, armed, swing = [], False, 0.0
-    for k in range(1, len(d)):
-        swing = max(swing, abs(d[k]))
-        if d[k] < -0.1 * swing:
+def oscillation(t, x, ref=None):
+    """Cycles of x(t): upward crossings of a level, the period between them, and the
+    amplitude (max - min)/2 and time average of each completed cycle.
+
+    ref None (default): the level is the running mean of x, its time average over the last
+    completed cycle (before the first cycle completes, over [t[0], t]: for an oscillation of
+    frequency w that is within amplitude / (w t) of its mean, so it is crossed).  This is
+    what saturation needs: a cycle's mean is shifted from the steady value, near a Hopf point
+    by O(amplitude^2), which can still exceed the amplitude (c_lambda = 100, Re 434: shift
+    1.2e-3, amplitude 6.9e-4), and then the steady value is never crossed.  ref a number: the
+    fixed level ref (e.g. the steady value, for a decaying linear mode about it).
+    A crossing counts only after x has gone below the level by a tenth of the swing seen
+    since the previous crossing (hysteresis against the ripple of faster, decaying modes;
+    relative, so decaying and growing cycles are both seen)."""
+    t, x = np.asarray(t, dtype=float), np.asarray(x, dtype=float)
+    if len(t) < 2:
+        return []
+    area = np.concatenate([[0.0], np.cumsum(0.5 * (x[1:] + x[:-1]) * np.diff(t))])
+    ups, armed, swing, level = [], False, 0.0, ref
+    for k in range(1, len(x)):
+        if ref is None and len(ups) < 2:
+            level = area[k] / (t[k] - t[0]) if t[k] > t[0] else x[0]
+        d_prev, d = x[k - 1] - level, x[k] - level
+        swing = max(swing, abs(d))
+        if d < -0.1 * swing:
             armed = True
-        if armed and d[k - 1] < 0 <= d[k]:
-            ups.append(t[k - 1] + (t[k] - t[k - 1]) * (-d[k - 1]) / (d[k] - d[k - 1]))
+        if armed and d_prev < 0 <= d:
+            ups.append(t[k - 1] + (t[k] - t[k - 1]) * (-d_prev) / (d - d_prev))
             armed, swing = False, 0.0
+            if ref is None and len(ups) >= 2:      # the next cycle is measured about this one's mean
+                level = period_average(t, x, ups[-2], ups[-1])
     cycles = []
     for a, b in zip(ups[:-1], ups[1:]):
         sel = (t >= a) & (t <= b)
         cycles.append({"start": a, "end": b, "period": b - a,
-                       "amplitude": 0.5 * float(np.ptp(np.asarray(x)[sel])),
-                       "mean": float(np.mean(np.asarray(x)[sel]))})
+                       "amplitude": 0.5 * float(np.ptp(x[sel])),
+                       "mean": period_average(t, x, a, b)})
     return cycles
 
 
@@ -103,17 +120,21 @@ def period_average(t, y, a, b):
 class SaturationTest:
     """stop(t, U, series) for the integrator: limit cycle, decay, or the period limit."""
 
-    def __init__(self, ref, sat_tol=1e-3, decay_ratio=1e-3, periods=None, min_cycles=3,
+    def __init__(self, ref=None, sat_tol=1e-3, decay_ratio=1e-3, periods=None, min_cycles=3,
                  on_period=None):
-        """on_period(k, cycle, t): called once for each completed cycle k = 1, 2, ... (the
-        oscillation() entry), seen at time t (progress lines of the CLI)."""
+        """Cycles of p_mid are counted by oscillation(t, p_mid, ref): about its running mean
+        (ref None, the default; `bifurc cycle`) or a fixed level ref.  on_period(k,
+        cycle, t): called once for each completed cycle k = 1, 2, ... (the oscillation()
+        entry), seen at time t (progress lines of the CLI)."""
         self.ref, self.sat_tol, self.decay_ratio = ref, sat_tol, decay_ratio
         self.periods, self.min_cycles, self._checked = periods, min_cycles, 0
         self.on_period, self._reported = on_period, 0
 
     def __call__(self, t, U, series):
         n = len(series["t"])
-        if n - self._checked < 20:                   # look every 20 steps
+        # look at every 20th recorded step: counted on the series, not from this object's
+        # first call, so a resumed run (a new SaturationTest) looks at the same steps
+        if n % 20 or n == self._checked:
             return None
         self._checked = n
         cyc = oscillation(series["t"], series["p_mid"], self.ref)
@@ -201,8 +222,9 @@ def run_cycle(channel, par, branch="upper", start="perturb", dt=0.01, periods=No
         with open(f"{out}.meta.json", "w") as f:
             json.dump(meta, f, indent=2)
     dae = ChannelDAE(channel, par)
-    stop = SaturationTest(meta["steady"]["observables"]["p_mid"], sat_tol, periods=meta["periods"],
-                          on_period=on_period)
+    # cycles about the running mean of p_mid, not its steady value: the cycle's mean is
+    # shifted from it (by more than the amplitude close to the Hopf point at c_lambda = 100)
+    stop = SaturationTest(None, sat_tol, periods=meta["periods"], on_period=on_period)
     horizon = meta["t_end"] if meta["t_end"] is not None else 1e9
     t0 = time.perf_counter()
     kwargs = dict(t_end=horizon, dt=meta["dt"], checkpoint=out, checkpoint_every=checkpoint_every,
@@ -220,7 +242,7 @@ def cycle_summary(meta, series, stats, stop_reason, seconds, channel=None):
     over the last full period and their excess over the steady values."""
     t = np.asarray(series["t"])
     ref = meta["steady"]["observables"]["p_mid"]
-    cyc = oscillation(t, series["p_mid"], ref)
+    cyc = oscillation(t, series["p_mid"])
     state = {"limit_cycle": "limit_cycle", "decayed": "decayed"}.get(stop_reason, "unsaturated")
     out = {"state": state, "stop_reason": stop_reason, "cycles": len(cyc),
            "period": None, "amplitude_p_mid": None, "mean_p_mid": None, "steady_p_mid": ref,

@@ -1,7 +1,8 @@
 """`bifurc orbit`: a limit cycle of the channel converged as a periodic orbit (solvers/orbits.py).
 
     bifurc orbit --re RE --c-lambda CL [--branch lower] [--from-hopf] [--continue-to RE2] [--ds DS]
-                 [--steps N] [--amplitude A] [--omega W] [--mesh L] [--out F] [--json F]
+                 [--grow-to A] [--from-orbit FILE [--orbit-index K]] [--steps N] [--amplitude A]
+                 [--omega W] [--mesh L] [--out F] [--json F]
 
 The steady state at RE on the branch and its leading complex eigenpair (ARPACK, band
 --band; with --omega the pair nearest i W) give the start: with --from-hopf the cycle of amplitude A along the eigenvector is
@@ -42,6 +43,9 @@ def add_orbit_command(sub):
                    "amplitudes 2A, 4A, ... up to A_MAX (Re free) before the family in Re (> amplitude)")
     p.add_argument("--from-orbit", metavar="FILE", help="instead of the Hopf start, continue from the "
                    "first orbit of FILE (an --out file of a --from-hopf run at the same settings)")
+    p.add_argument("--orbit-index", type=int, metavar="K", help="with --from-orbit: converge orbit K "
+                   "of FILE (any orbit file at the same --steps) at its own Re and continue from it "
+                   "(0-based; no Hopf start needed)")
     p.add_argument("--omega", type=float, help="start from the complex eigenvalue whose imaginary part "
                    "is nearest OMEGA (> 0; default: the one with the largest real part)")
     p.add_argument("--band", default="2,5", help="OMEGA_MAX,N eigenvalue targets (default 2,5)")
@@ -82,6 +86,39 @@ def _print_table(rows):
               f"{txt[0]:>19} {txt[1]:>19} {str(r['stable']):>6} {x['P']:+11.4e} {x['F']:+11.4e} {x['D']:+11.4e}")
 
 
+def _special_row(d):
+    """JSON view of a special point of the family (solvers.orbit_family.continue_orbits): kind,
+    Re, T, arclength, bracketing points, leading multipliers, refined (an orbit was converged
+    there) and the test function |mu| - 1 of the crossing multiplier (None at a fold)."""
+    from solvers.orbit_family import crossing_value
+    mu = d.get("multipliers")
+    row = {k: v for k, v in d.items() if k not in ("orbit", "multipliers")}
+    row["multipliers"] = [[float(z.real), float(z.imag)] for z in (mu if mu is not None else [])[:6]]
+    row["refined"] = d.get("orbit") is not None
+    row["test_function"] = (crossing_value(np.asarray(mu), d["kind"])
+                            if mu is not None and d["kind"] in ("period_doubling", "neimark_sacker") else None)
+    return row
+
+
+def _orbit_from_file(args, problem, progress):
+    """Orbit K of an --out file, converged again at its own Re (fixed) from its U0 and T."""
+    import json
+    from .orbits import channel_orbit
+    with np.load(args.from_orbit, allow_pickle=False) as f:
+        meta, U0s, Ts, ps = json.loads(str(f["meta"])), f["U0"], f["T"], f["p"]
+    k = args.orbit_index
+    if not 0 <= k < len(Ts):
+        raise ParameterError(f"orbit-index must be in [0, {len(Ts) - 1}] for {args.from_orbit} (got {k})")
+    if meta["steps"] != args.steps:
+        raise ParameterError(f"from-orbit: {args.from_orbit} has --steps {meta['steps']}, not {args.steps}")
+    if U0s.shape[1] != problem.model.n:
+        raise ParameterError(f"from-orbit: {args.from_orbit} has {U0s.shape[1]} unknowns, the mesh "
+                             f"{problem.model.n}: another --mesh")
+    print(f"  from {args.from_orbit}, orbit {k}: Re = {ps[k]:.6f}, T = {Ts[k]:.6f}")
+    return channel_orbit(problem, U0s[k], float(Ts[k]), float(ps[k]), N=args.steps, tol=args.tol,
+                         callback=progress)
+
+
 def run_orbit(args):
     from solvers.orbits import OrbitStats, Trajectory
     from .channel import Channel
@@ -105,6 +142,8 @@ def run_orbit(args):
         raise ParameterError(f"grow-to must be > amplitude = {args.amplitude} (got {args.grow_to})")
     if args.omega is not None and not args.omega > 0:
         raise ParameterError(f"omega must be > 0 (got {args.omega})")
+    if args.orbit_index is not None and (not args.from_orbit or args.orbit_index < 0):
+        raise ParameterError(f"orbit-index needs --from-orbit and must be >= 0 (got {args.orbit_index})")
     par = _params_from(args)
     ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
     log = lambda m: print(m, file=sys.stderr)
@@ -142,7 +181,9 @@ def run_orbit(args):
               f"Re = {info['p']:.6g}, {info['gmres']} GMRES iterations so far", file=sys.stderr, flush=True)
     t0 = time.perf_counter()
     points, orbit = None, None
-    if args.from_orbit:
+    if args.from_orbit and args.orbit_index is not None:
+        orbit = _orbit_from_file(args, problem, progress)
+    elif args.from_orbit:
         import json
         from types import SimpleNamespace
         with np.load(args.from_orbit, allow_pickle=False) as f:
@@ -173,9 +214,10 @@ def run_orbit(args):
     else:
         orbit = channel_orbit(problem, U + args.amplitude * hopf.phi.real, 2 * np.pi / hopf.omega,
                               par.re, N=args.steps, tol=args.tol, callback=progress)
-    if not args.from_orbit:
+    if not args.from_orbit or args.orbit_index is not None:
         # the first orbit's own counts (the A/2 orbit of a Hopf start is not included)
-        record(orbit.trajectory, orbit.multipliers, "hopf_start" if args.from_hopf else "orbit",
+        record(orbit.trajectory, orbit.multipliers, "hopf_start" if args.from_hopf and not args.from_orbit
+               else "orbit",
                orbit_cost(orbit.stats, time.perf_counter() - t0))
     if args.grow_to is not None:
         if points is None:
@@ -199,13 +241,22 @@ def run_orbit(args):
             record(traj, q.multipliers, "family", cost)
             del traj
             mark[:] = [vars(orbit.stats).copy(), time.perf_counter()]
-        family = channel_family(problem, orbit, args.continue_to, ds=args.ds, tol=args.tol, callback=point)
+        found = []
+
+        def special(d):
+            # as found: a long family run that is stopped keeps its located points
+            found.append(_special_row(d))
+            g = found[-1]["test_function"]
+            how = ("interpolated (refinement failed)" if not found[-1]["refined"] else
+                   "refined" + (f", test function {g:+.1e}" if g is not None else ""))
+            print(f"  {d['kind']} at Re {d['p']:.8f} (T {d['T']:.6f}), {how}", flush=True)
+            out["family"] = {"stop_reason": None, "special": found}
+            if args.json:
+                write_json(args.json, out)
+        family = channel_family(problem, orbit, args.continue_to, ds=args.ds, tol=args.tol, callback=point,
+                                on_special=special)
         out["family"] = {"stop_reason": family.stop_reason, "stats": family.stats,
-                         "postprocessing": orbit_cost(post),
-                         "special": [{**{k: v for k, v in d.items() if k not in ("orbit", "multipliers")},
-                                      "multipliers": [[float(z.real), float(z.imag)] for z in
-                                                      (d.get("multipliers") if d.get("multipliers") is not None else [])[:6]]}
-                                     for d in family.special]}
+                         "postprocessing": orbit_cost(post), "special": found}
         print(f"  family: {len(family.points)} orbits, stop: {family.stop_reason}, special points: "
               + ("; ".join(f"{d['kind']} at Re {d['p']:.5f} (T {d['T']:.5f})" for d in out["family"]["special"])
                  or "none"))

@@ -10,7 +10,7 @@ import time
 import numpy as np
 
 from solvers import linear
-from solvers.orbit_family import HopfPoint, _normalised, continue_orbits, cycle_from_hopf
+from solvers.orbit_family import HopfPoint, continue_orbits, cycle_from_hopf, normalised_eigenvector
 from solvers.orbits import solve_orbit
 from solvers.steady import solve_steady
 
@@ -108,7 +108,7 @@ def grow_from_hopf(problem, hopf, U0, T, points, target, N, tol=1e-8, dense_limi
     amplitude); so each guess is the previous cycle (U0, T) scaled about u_H, with p from the
     quadratic law through the last two (A, p) in `points` (the Hopf start's two).  Yields
     (A, Orbit); dense_limit and options go to solve_orbit (0: sparse LU, the channel's)."""
-    phi, u = _normalised(hopf.phi), np.asarray(hopf.u, dtype=float)
+    phi, u = normalised_eigenvector(hopf.phi), np.asarray(hopf.u, dtype=float)
     e = phi.real / (phi.real @ phi.real)
     points = list(points)
     A_prev = points[-1][0]

@@ -129,7 +129,7 @@ def plot_cycle(path, out):
     ax[0, 1].set_xlabel("t"); ax[0, 1].legend(fontsize=7)
     ax[1, 0].plot(s["p_beam_start"], s["p_beam_end"], lw=0.6)
     ax[1, 0].set_xlabel("p at beam start (0, 1)"); ax[1, 0].set_ylabel("p at beam end (L, 1)")
-    cyc = oscillation(t, s["p_mid"], meta["steady"]["observables"]["p_mid"])
+    cyc = oscillation(t, s["p_mid"])             # about the running mean, as `bifurc cycle` counts
     a, b = (cyc[-1]["start"], cyc[-1]["end"]) if cyc else (t[0], t[-1])
     l = np.linspace(0, meta["params"]["L"], WALL_SAMPLES)
     walls = np.array([s[f"wall_{i:03d}"] for i in range(WALL_SAMPLES)])        # (samples, steps)

@@ -16,10 +16,17 @@ corrected back onto the curve):
   on both
     turning_p1, turning_p2   the p1 and p2 components of the curve's tangent
 
-The zero-Hopf tests need eigenvalues: `spectrum(J, B) -> array` (any subset containing
-those near the imaginary axis, consistent from point to point); the default is a dense
-generalized eigensolve, used for n <= DENSE_SPECTRUM_MAX only (larger problems get no
-zero-Hopf test unless a spectrum is given); spectrum=False switches the test off.
+The zero-Hopf tests need eigenvalues: `spectrum(J, B) -> array`; the default is a dense
+generalized eigensolve (all finite eigenvalues), used for n <= DENSE_SPECTRUM_MAX only
+(larger problems get no zero-Hopf test unless a spectrum is given); spectrum=False switches
+the test off. A partial spectrum (eigenvalues near targets only, e.g. shift-invert) says so
+with the attribute `near_axis = True`; it is then called as spectrum(J, B, omega, factorize)
+(omega: the current Hopf frequency, 0 on a fold curve; factorize: the curve's counted LU),
+and the Hopf test uses the signed real eigenvalue nearest 0 instead of the sign of the
+product of all eigenvalues (which a subset cannot give: a stable real eigenvalue entering
+or leaving the subset would flip it). Such a test can also change sign by a jump (the
+nearest real eigenvalue changing from -a to about +a); a located point where the test is
+not small is renamed kind "zero_hopf_jump" (not a codimension-2 point).
 """
 from __future__ import annotations
 
@@ -77,11 +84,35 @@ def fold_zero_hopf_test(eigenvalues):
     return _signed_min(_pair_sums(rest))
 
 
-def hopf_zero_hopf_test(eigenvalues, omega):
-    """Test function of a Hopf curve: a real eigenvalue through 0, +-i omega excluded."""
-    rest = np.delete(eigenvalues, np.argmin(np.abs(eigenvalues - 1j * omega)))
-    rest = np.delete(rest, np.argmin(np.abs(rest + 1j * omega)))
-    return _signed_min(rest)
+PAIR_RTOL = 1e-3          # an eigenvalue within PAIR_RTOL max(1, omega) of +-i omega is the Hopf pair
+REAL_RTOL = 1e-6          # |Im l| <= REAL_RTOL max(1, |l|): a real eigenvalue (as solvers.eigen merges)
+
+
+def _without_pair(eigenvalues, omega):
+    """The eigenvalues with the Hopf pair +-i omega removed: each of the two only if present
+    (a partial spectrum may lack it; removing the nearest eigenvalue regardless would remove
+    another one, possibly the real one the test is after)."""
+    rest = np.asarray(eigenvalues, dtype=complex)
+    for target in (1j * omega, -1j * omega):
+        if rest.size:
+            k = int(np.argmin(np.abs(rest - target)))
+            if abs(rest[k] - target) <= PAIR_RTOL * max(1.0, abs(omega)):
+                rest = np.delete(rest, k)
+    return rest
+
+
+def hopf_zero_hopf_test(eigenvalues, omega, complete=True):
+    """Test function of a Hopf curve: a real eigenvalue through 0, +-i omega excluded.
+    complete (all finite eigenvalues): sign(prod l_i) min |l_i|; otherwise (a subset near
+    the axis) the real eigenvalue nearest 0, signed (the subset's largest |l| with + sign
+    when it has no real one)."""
+    rest = _without_pair(eigenvalues, omega)
+    if complete:
+        return _signed_min(rest)
+    real = rest[np.abs(rest.imag) <= REAL_RTOL * np.maximum(1.0, np.abs(rest))].real
+    if real.size == 0:
+        return float(np.max(np.abs(rest), initial=1.0))
+    return float(real[np.argmin(np.abs(real))])
 
 
 def _event(kind, name, g, tolerance=None):
@@ -98,6 +129,20 @@ def _spectrum_for(curve, spectrum):
     return dense_spectrum if curve.n <= DENSE_SPECTRUM_MAX else None
 
 
+def _eigenvalues(spectrum, curve, x, p2, omega=0.0):
+    """The spectrum's eigenvalues of the pencil (J, B) at the curve point (x, p2)."""
+    J, B = curve.matrices(x, p2)
+    if getattr(spectrum, "near_axis", False):
+        return np.asarray(spectrum(J, B, abs(omega), curve.factorize))
+    return np.asarray(spectrum(J, B))
+
+
+def _hopf_test(spectrum, curve, x, p2):
+    omega = x[curve.n + 1]
+    return hopf_zero_hopf_test(_eigenvalues(spectrum, curve, x, p2, omega), abs(omega),
+                               complete=not getattr(spectrum, "near_axis", False))
+
+
 def fold_curve_events(curve: FoldCurveProblem, spectrum=None, tolerance=None):
     """cusp, bt (if the problem has a mass), zero_hopf (if a spectrum is available) and the
     turning points of a fold curve."""
@@ -108,7 +153,7 @@ def fold_curve_events(curve: FoldCurveProblem, spectrum=None, tolerance=None):
     spectrum = _spectrum_for(curve, spectrum)
     if spectrum is not None:
         events.append(_event("zero_hopf", "zero_hopf", lambda x, p2, t: fold_zero_hopf_test(
-            np.asarray(spectrum(*curve.matrices(x, p2)))), tolerance))
+            _eigenvalues(spectrum, curve, x, p2)), tolerance))
     events += [_event("turning_point", "turning_p1", lambda x, p2, t: t.u[n], tolerance),
                _event("turning_point", "turning_p2", lambda x, p2, t: t.p, tolerance)]
     return events
@@ -121,8 +166,8 @@ def hopf_curve_events(curve: HopfCurveProblem, spectrum=None, tolerance=None):
     events = [_event("bt", "bt", lambda x, p2, t: x[n + 1], tolerance)]
     spectrum = _spectrum_for(curve, spectrum)
     if spectrum is not None:
-        events.append(_event("zero_hopf", "zero_hopf", lambda x, p2, t: hopf_zero_hopf_test(
-            np.asarray(spectrum(*curve.matrices(x, p2))), x[n + 1]), tolerance))
+        events.append(_event("zero_hopf", "zero_hopf",
+                             lambda x, p2, t: _hopf_test(spectrum, curve, x, p2), tolerance))
     events += [_event("turning_point", "turning_p1", lambda x, p2, t: t.u[n], tolerance),
                _event("turning_point", "turning_p2", lambda x, p2, t: t.p, tolerance)]
     return events
@@ -275,7 +320,9 @@ def hopf_curve(problem, u, p1, p2, omega, params=None, eigenvector=None,
                events=None, spectrum=None, callback=None, metadata=None, resume=None,
                stop_after=()):
     """Continue the Hopf point (u, p1, omega) at p2 in (p1, p2); see fold_curve. The Branch
-    has observables p1 and omega; special points bt, zero_hopf, turning_point."""
+    has observables p1 and omega; special points bt, zero_hopf (data real_eigenvalue:
+    the test at the point; zero_hopf_jump where a partial spectrum's test jumped through 0),
+    turning_point."""
     curve = HopfCurveProblem(problem, u, p1, p2, omega, eigenvector, adjoint_eigenvector,
                              p1_weight, omega_weight, state_weight)
     events = hopf_curve_events(curve, spectrum) if events is None else list(events)
@@ -285,14 +332,25 @@ def hopf_curve(problem, u, p1, p2, omega, params=None, eigenvector=None,
     return branch, curve
 
 
+JUMP_RTOL = 1e-6          # a located Hopf-curve zero-Hopf test above this (x max(1, omega)): a jump
+
+
 def _classify(branch, curve, spectrum, fold):
     """Zero-Hopf points on a fold curve: a vanishing sum of a real pair is a neutral saddle;
-    store the frequency of a genuine one."""
+    store the frequency of a genuine one. On a Hopf curve: keep the real eigenvalue at the
+    point (data "real_eigenvalue"); a test not small there was a jump (kind zero_hopf_jump)."""
     spectrum = _spectrum_for(curve, spectrum)
     for special in branch.special_points:
         if special.kind != "zero_hopf" or special.state is None or spectrum is None:
             continue
-        eigenvalues = np.asarray(spectrum(*curve.matrices(special.state, special.param)))
+        omega = 0.0 if fold else abs(special.state[curve.n + 1])
+        eigenvalues = _eigenvalues(spectrum, curve, special.state, special.param, omega)
+        if not fold:
+            g = hopf_zero_hopf_test(eigenvalues, omega,
+                                    complete=not getattr(spectrum, "near_axis", False))
+            special.data["real_eigenvalue"] = g
+            if abs(g) > JUMP_RTOL * max(1.0, omega):
+                special.kind = special.name = "zero_hopf_jump"
         if fold:
             rest = np.delete(eigenvalues, np.argmin(np.abs(eigenvalues)))
             sums = _pair_sums(rest)

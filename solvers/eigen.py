@@ -163,16 +163,24 @@ def _residuals(A, M, mu, Phi, norm_A, norm_M):
     return plain, plain / (norm_A + np.abs(mu) * norm_M + 1e-300)
 
 
-def _merge(mu, Phi, res, scaled, merge_rtol):
-    """Drop duplicates: an eigenvalue within merge_rtol (relative) of one already kept whose
-    eigenvector lies in the span of the kept eigenvectors of those close eigenvalues (so a
+# Copies of one eigenvalue found from two targets: the copy near the edge of its target's
+# trusted disc converges last and least (fine channel, Re 500: 3.191444i from the target 3i
+# and 3.191409i, 1.3e-5 away, from 4i, both within the residual test), so copies are told
+# apart from distinct eigenvalues by their eigenvectors, not by the eigenvalue distance alone.
+DUPLICATE_RTOL = 1e-3       # eigenvalues this close (relative) may be copies ...
+DUPLICATE_SIN = 0.1         # ... and are, when the eigenvector is this close to their span
+
+
+def _merge(mu, Phi, res, scaled, duplicate_rtol=DUPLICATE_RTOL):
+    """Drop duplicates: an eigenvalue within duplicate_rtol (relative) of eigenvalues already
+    kept whose eigenvector lies within DUPLICATE_SIN of the span of their eigenvectors (so a
     genuinely multiple eigenvalue keeps all its independent vectors). Smallest residual wins."""
     kept = []
     for i in np.argsort(scaled, kind="stable"):
-        close = [k for k in kept if abs(mu[k] - mu[i]) <= merge_rtol * max(1.0, abs(mu[i]))]
+        close = [k for k in kept if abs(mu[k] - mu[i]) <= duplicate_rtol * max(1.0, abs(mu[i]))]
         if close:
             Q, _ = np.linalg.qr(Phi[:, close])
-            if np.linalg.norm(Phi[:, i] - Q @ (Q.conj().T @ Phi[:, i])) < 1e-3:
+            if np.linalg.norm(Phi[:, i] - Q @ (Q.conj().T @ Phi[:, i])) < DUPLICATE_SIN:
                 continue
         kept.append(i)
     kept = np.array(kept, dtype=int)
@@ -220,8 +228,9 @@ def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
         the nu test have scaled residuals around 1e-2 on the test pencils.)
     nu_rtol: pairs with |nu| below this times the largest |nu| of the run are taken as
         infinite and dropped.
-    merge_rtol: relative distance under which eigenvalues from different targets (or a
-        computed and a conjugated one) are the same eigenvalue.
+    merge_rtol: relative size of Im mu under which an eigenvalue counts as real (it gets no
+        added conjugate).  Copies of one eigenvalue from different targets are merged by
+        _merge (eigenvalues within DUPLICATE_RTOL whose eigenvectors agree).
     cover: None, or (omega_max, half_width): after the targets, add targets i w in the
         middle of every part of the strip |Re mu| <= half_width, 0 <= Im mu <= omega_max
         that no trusted disc covers (up to FILL_ROUNDS rounds), so that no eigenvalue near
@@ -272,7 +281,7 @@ def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
         mu = np.concatenate([mu, mu[pair].conj()])
         Phi = np.hstack([Phi, Phi[:, pair].conj()])
     res, scaled = _residuals(A, M, mu, Phi, norm_A, norm_M)
-    mu, Phi, res, scaled = _merge(mu, Phi, res, scaled, merge_rtol)
+    mu, Phi, res, scaled = _merge(mu, Phi, res, scaled)
     order = np.lexsort((-mu.imag, -mu.real))
 
     band = "targets " + ", ".join(_format_complex(s) for s in targets) + \

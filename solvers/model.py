@@ -7,7 +7,10 @@ Unknowns U = (free fluid velocities, pressures, free beam dofs):
 - the fluid velocities on the beam stay unknowns: their rows are the no-slip conditions
   u - C dq/dt = 0 (C: beam dofs -> displacement at the fluid nodes of the beam), and their
   momentum rows, i.e. the fluid reaction, are added to the beam rows through C^T.  That is
-  the consistent fluid load, and it carries the added mass into B.
+  the consistent fluid load, and it carries the added mass into B.  load="pointwise" (a study
+  variant) drops those momentum rows and loads the beam with the traction of the beam-side
+  fluid elements at its Gauss points instead (solvers/wall.py, PointwiseTraction; no added
+  mass term in B; the energy budget's consistent forms assume the reaction load).
 
 The mesh displacement is D = S q (S: beam dofs -> every node of section B, eta times the
 displacement of its spine's beam point), the mesh velocity w = S dq/dt.
@@ -31,9 +34,10 @@ from . import beam as bm
 from . import fluid as fl
 from .assembly import Scatter
 from .mesh import ChannelMesh
-from .wall import WallEffects
+from .wall import PointwiseTraction, WallEffects
 
 LAWS = ("new", "old")
+LOADS = ("reaction", "pointwise")
 OUTLETS = ("parallel", "traction-free")
 
 
@@ -96,11 +100,15 @@ def _sparse(rows, cols, vals, shape):
 class FluidBeamModel:
     """Residual, Jacobians and mass matrix of the channel on a reference mesh."""
 
-    def __init__(self, cmesh: ChannelMesh, intorder=5, wall_inertia=False):
+    def __init__(self, cmesh: ChannelMesh, intorder=5, wall_inertia=False, load="reaction"):
         """wall_inertia=True appends the beam-velocity unknowns v (one per free beam dof) at
         the end of U, with rows v - dq/dt = 0, so that a wall mass m > 0 can be used
         (MODEL.md, "Optional wall effects"); without it U, J and B are those of the massless
-        wall.  Wall damping needs no extra unknowns."""
+        wall.  Wall damping needs no extra unknowns.  load: the fluid load on the beam,
+        "reaction" (default, consistent) or "pointwise" (module notes)."""
+        if load not in LOADS:
+            raise ValueError(f"load must be one of {', '.join(LOADS)} (got {load!r})")
+        self.load = load
         self.cmesh = cmesh
         self.stats = {"assembly_seconds": 0.0, "assemblies": 0}
         self._state_cache = None
@@ -179,6 +187,8 @@ class FluidBeamModel:
         plain = np.setdiff1d(vfree, iface)
         Srow = self.S[iface].tocoo()                                  # = C on the beam nodes
         keep = bred[Srow.col] >= 0
+        if load == "pointwise":                     # the wall nodes' momentum rows are dropped
+            keep[:] = False
         Prow_v = _sparse(np.concatenate([red[plain], bred[Srow.col[keep]]]),
                          np.concatenate([plain, iface[Srow.row[keep]]]),
                          np.concatenate([np.ones(len(plain)), Srow.data[keep]]), (n, 2 * self.nV))
@@ -212,6 +222,10 @@ class FluidBeamModel:
         sc.add_block("ns_u", ir, ir, Id, Id)
         sc.add_block("ns_b", ir, iface[:, None], Id, self.Pcol_mesh)
         self.wall.add_blocks(sc, bred, Prow_b)
+        self.traction = None
+        if load == "pointwise":
+            self.traction = PointwiseTraction(m, self.beam, (0.0, L))
+            self.traction.add_blocks(sc, self.nV, Prow_b, Pcol_v, Pp_row.T, self.Pcol_mesh)
         sc.finalize()
         self.scatter = sc
         self._constant_data = {}
@@ -289,23 +303,27 @@ class FluidBeamModel:
         U[self.p_slice] = 12 * (self.cmesh.L + self.cmesh.Ld - xp) / re
         return U
 
-    def _fluid_states(self, U, Udot):
+    def _fluid_states(self, U, Udot, geometry=None):
         """Fields at the quadrature points; the last evaluation is cached because Newton asks
-        for the Jacobian at the point where the line search just evaluated the residual."""
-        key = (U.dtype.str, hash(U.tobytes()), None if Udot is None else (Udot.dtype.str, hash(Udot.tobytes())))
+        for the Jacobian at the point where the line search just evaluated the residual.
+        geometry: a state whose beam dofs set the mesh displacement D = S q (None: U's own);
+        the fluid equations are then posed on that frozen domain (the lagged-geometry time
+        discretisation of benchmarks/time_discretisation.py)."""
+        key = (U.dtype.str, hash(U.tobytes()), None if Udot is None else (Udot.dtype.str, hash(Udot.tobytes())),
+               None if geometry is None else hash(np.asarray(geometry).tobytes()))
         if self._state_cache is not None and self._state_cache[0] == key:
             return self._state_cache[1]
-        out = self._compute_fluid_states(U, Udot)
+        out = self._compute_fluid_states(U, Udot, geometry)
         self._state_cache = (key, out)
         return out
 
-    def _compute_fluid_states(self, U, Udot):
+    def _compute_fluid_states(self, U, Udot, geometry=None):
         u, p, q, *rest = self.split(U, Udot)
         if Udot is None:
             udot, qdot = np.zeros_like(u), np.zeros_like(q)
         else:
             udot, qdot = rest
-        D = (self.S @ q).reshape(2, self.nV)
+        D = (self.S @ (q if geometry is None else self.split(geometry)[2])).reshape(2, self.nV)
         w = (self.S @ qdot).reshape(2, self.nV)
         states = {}
         for name, st in self.sets.items():
@@ -324,10 +342,11 @@ class FluidBeamModel:
 
     # ------------------------------------------------------------------ residual
     @_timed
-    def residual(self, U, par: ModelParameters, Udot=None, parts=False):
+    def residual(self, U, par: ModelParameters, Udot=None, parts=False, geometry=None):
         """R(U, Udot; par) (Udot = None means the steady residual F(U)).  With parts=True
-        also returns the pieces needed by parameter derivatives and energy budgets."""
-        states, u, q, qdot = self._fluid_states(U, Udot)
+        also returns the pieces needed by parameter derivatives and energy budgets.
+        geometry: frozen mesh (see _fluid_states; None: the default, U's own)."""
+        states, u, q, qdot = self._fluid_states(U, Udot, geometry)
         inv_re = 1.0 / par.re
         R = np.zeros(self.n, dtype=np.result_type(U, Udot if Udot is not None else 0.0, float))
         visc = np.zeros_like(R)
@@ -341,6 +360,11 @@ class FluidBeamModel:
         if outlet is not None:
             R += inv_re * outlet
             visc += outlet
+        if self.traction is not None:
+            geo = q if geometry is None else self.split(geometry)[2]
+            lp, lv = self.traction.loads(u, U[self.p_slice], (self.S @ geo).reshape(2, self.nV))
+            R += self.Tb @ (lp + inv_re * lv).reshape(-1)
+            visc += self.Tb @ lv.reshape(-1)
         fb = self._beam_forces(q, par, jacobian=False)
         R += self.Tb @ (par.T * fb["T"] + par.c_lambda * fb["lam"] + par.ck * fb["kap"]
                         + par.p_e * fb["pe"]).reshape(-1)
@@ -406,14 +430,15 @@ class FluidBeamModel:
                          "or wall_damping")
 
     # ------------------------------------------------------------------ matrices
-    def jacobian(self, U, par: ModelParameters, Udot=None):
-        """dR/dU (steady part and, with Udot, the derivative of B(U) Udot)."""
-        return self.scatter.matrix(self.jacobian_data(U, par, Udot))
+    def jacobian(self, U, par: ModelParameters, Udot=None, geometry=None):
+        """dR/dU (steady part and, with Udot, the derivative of B(U) Udot); with a frozen
+        geometry, without the mesh-displacement blocks (D does not depend on U then)."""
+        return self.scatter.matrix(self.jacobian_data(U, par, Udot, geometry))
 
     @_timed
-    def jacobian_data(self, U, par, Udot=None):
+    def jacobian_data(self, U, par, Udot=None, geometry=None):
         """Data array of dR/dU on the shared pattern."""
-        states, u, q, qdot = self._fluid_states(U, Udot)
+        states, u, q, qdot = self._fluid_states(U, Udot, geometry)
         inv_re = 1.0 / par.re
         const = self._fixed_constants()
         blocks = {"uu/fixed": fl.convection_jacobian(states["fixed"]).reshape(-1, 12, 12)}
@@ -421,13 +446,18 @@ class FluidBeamModel:
         blocks["uu/moving"] = (fl.convection_jacobian(s) + inv_re * fl.viscous_jacobian(s)).reshape(-1, 12, 12)
         Kup = fl.pressure_gradient_jacobian(s).reshape(-1, 12, 3)
         blocks["up/moving"], blocks["pu/moving"] = Kup, Kup.transpose(0, 2, 1)
-        Km, Kmv, Kp = fl.mesh_jacobians(s)
-        blocks["uD"] = (Km + inv_re * Kmv).reshape(-1, 12, 12)
-        blocks["pD"] = Kp.reshape(-1, 3, 12)
+        if geometry is None:
+            Km, Kmv, Kp = fl.mesh_jacobians(s)
+            blocks["uD"] = (Km + inv_re * Kmv).reshape(-1, 12, 12)
+            blocks["pD"] = Kp.reshape(-1, 3, 12)
         _, Kb = self._beam_forces(q, par, jacobian=True)
         blocks["bb"] = par.T * Kb["T"] + par.c_lambda * Kb["lam"] + par.ck * Kb["kap"] + par.p_e * Kb["pe"]
         blocks["ns_u"] = np.ones((len(self.iface_red), 1, 1))
         blocks.update(self.wall.jacobian_blocks())
+        if self.traction is not None:
+            geo = q if geometry is None else self.split(geometry)[2]
+            blocks.update(self.traction.jacobian_blocks(u, U[self.p_slice], (self.S @ geo).reshape(2, self.nV),
+                                                        inv_re, frozen_geometry=geometry is not None))
         visc = const["visc"] + self.outlet_data if _parallel_outlet(par) else const["visc"]
         return self.scatter.data(blocks) + inv_re * visc + const["pressure"]
 
@@ -446,15 +476,15 @@ class FluidBeamModel:
                 "mass": self.scatter.data({"uu/fixed": fl.mass_matrices(s)[0].reshape(-1, 12, 12)})}
         return self._constant_data
 
-    def mass(self, U, par: ModelParameters = None):
+    def mass(self, U, par: ModelParameters = None, geometry=None):
         """B(U) = dR/dUdot: fluid mass, ALE mesh-velocity coupling, added mass in the beam
         rows, and -C in the no-slip rows; with par, also the wall terms c_d M_b (q columns)
         and m M_b (v columns) of the beam rows.  With wall_inertia, -I in the v rows."""
-        return self.scatter.matrix(self.mass_data(U, par))
+        return self.scatter.matrix(self.mass_data(U, par, geometry))
 
     @_timed
-    def mass_data(self, U, par: ModelParameters = None):
-        states, *_ = self._fluid_states(U, None)
+    def mass_data(self, U, par: ModelParameters = None, geometry=None):
+        states, *_ = self._fluid_states(U, None, geometry)
         Muu, Muw = fl.mass_matrices(states["moving"])
         blocks = {"uu/moving": Muu.reshape(-1, 12, 12), "uD": Muw.reshape(-1, 12, 12),
                   "ns_b": -np.ones((len(self.iface_red), 1, 1))}

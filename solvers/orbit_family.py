@@ -29,7 +29,7 @@ import scipy.sparse.linalg as spla
 from .orbits import Orbit, OrbitError, Trajectory, solve_orbit
 
 __all__ = ["HopfPoint", "HopfStart", "cycle_from_hopf", "OrbitFamily", "continue_orbits",
-           "locate_crossing", "fit_log_period", "crossing_value"]
+           "locate_crossing", "fit_log_period", "crossing_value", "normalised_eigenvector"]
 
 
 @dataclass
@@ -40,7 +40,7 @@ class HopfPoint:
     phi: np.ndarray        # complex eigenvector: -J phi = i omega B phi
 
 
-def _normalised(phi):
+def normalised_eigenvector(phi):
     """phi e^{i theta} with Re phi orthogonal to Im phi and |Re phi| >= |Im phi|, |phi| = 1."""
     phi = np.asarray(phi, dtype=complex)
     a, b, c = phi.real @ phi.real, phi.imag @ phi.imag, phi.real @ phi.imag
@@ -74,7 +74,7 @@ def cycle_from_hopf(problem, hopf: HopfPoint, N, amplitude, **options) -> HopfSt
         raise ValueError(f"amplitude must be > 0, got {amplitude!r}")
     if not hopf.omega > 0:
         raise ValueError(f"hopf.omega must be > 0, got {hopf.omega!r}")
-    phi = _normalised(hopf.phi)
+    phi = normalised_eigenvector(hopf.phi)
     u = np.asarray(hopf.u, dtype=float)
     e = phi.real / (phi.real @ phi.real)
     orbits = []
@@ -156,7 +156,7 @@ def _tangent(traj: Trajectory, v, row, wU, gmres_rtol):
 
 def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_max=0.5, max_steps=200,
                     direction=1, T_max=None, weight_U=None, tol=1e-9, gmres_rtol=1e-10,
-                    n_multipliers=6, keep_orbits=False, fold_tol=1e-8, callback=None, **options) -> OrbitFamily:
+                    n_multipliers=6, keep_orbits=False, fold_tol=1e-8, callback=None, on_special=None, **options) -> OrbitFamily:
     """Pseudo-arclength continuation of a cycle family from `orbit` (p a float) until a step
     reaches or crosses p = p_end (possibly after folds), or another stop (T_max, max_steps, ds_min).
 
@@ -164,9 +164,14 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
       after an easy step.  direction: +1/-1, the sign of dp of the first step.
     T_max: stop when the period exceeds it (period growth).  max_steps: accepted points.
     weight_U: w_U (default 1/n).  tol, gmres_rtol and options (N is orbit.N): as solve_orbit.
+    keep_orbits: keep each converged Orbit (family.orbits) with its factorisations; otherwise
+    the factorisations of every orbit (the start's included) are released once its tangent is
+    known (Trajectory.release: states and derivatives stay).
     Special points (family.special, dicts with kind, p, T, orbit): folds refined by a secant on
     the tangent's p component (to |t_p| <= fold_tol), period doubling and Neimark-Sacker by
     locate_crossing; if a refinement fails the point is interpolated and orbit is None.
+    callback(FamilyPoint) after each accepted point; on_special(dict) for each special point
+    as soon as it is found (before that point's callback).
     """
     if direction not in (1, -1):
         raise ValueError(f"direction must be +1 or -1, got {direction!r}")
@@ -177,6 +182,8 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
     W = np.concatenate([np.full(n, wU), [1.0, 1.0]])
     opts = dict(tol=tol, gmres_rtol=gmres_rtol, n_multipliers=n_multipliers, **options)
     opts.setdefault("stats", orbit.stats)
+    if not orbit.trajectory.dRdp and not keep_orbits:
+        orbit.trajectory.release()          # a map with dR/dp is computed instead (memory)
     traj = orbit.trajectory if orbit.trajectory.dRdp else Trajectory(
         problem, orbit.U0, orbit.T, orbit.p, N, with_parameter=True, stats=opts["stats"],
         **{k: v for k, v in options.items() if k in ("start_levels", "step_tol", "dense_limit", "factorize")})
@@ -185,6 +192,9 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
     first = np.zeros(n + 2)
     first[-1] = float(direction)
     t = _tangent(traj, v, first, wU, gmres_rtol)
+    if not keep_orbits:
+        traj.release()
+    del traj
     family, s = OrbitFamily(), 0.0
     cur = orbit if orbit.multipliers is not None else solve_orbit(problem, orbit.U0, orbit.T, orbit.p, N, **opts)
 
@@ -203,7 +213,10 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
         if np.max(np.abs(o.trajectory.udots)) < 1e-6 * np.max(np.abs(cur.trajectory.udots)):
             raise OrbitError("collapsed onto an equilibrium (any T is a period there)")
         ud = o.trajectory.udot_end
-        return o, _tangent(o.trajectory, ud / np.linalg.norm(ud), W * t, wU, gmres_rtol)
+        tn = _tangent(o.trajectory, ud / np.linalg.norm(ud), W * t, wU, gmres_rtol)
+        if not keep_orbits:     # nothing later needs the factorisations: ~1 GB each on the channel
+            o.trajectory.release()
+        return o, tn
 
     def refine_fold(x, t, v, tp_a, tp_b, sigma_b):
         """Secant on the tangent's p component over the arclength from the last point."""
@@ -230,6 +243,7 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
                 break
             continue
         s += ds
+        n_special = len(family.special)
         x_new = np.concatenate([new.U0, [new.T, new.p]])
         this = add(new, t_new[-1])
         i = len(family.points) - 2
@@ -254,6 +268,8 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
                     f = ga / (ga - gb) if ga is not None and gb is not None and ga != gb else 0.5
                     point.update(p=a.p + f * (b.p - a.p), T=a.T + f * (b.T - a.T))
                 family.special.append(point)
+        for d in family.special[n_special:] if on_special else ():
+            on_special(d)
         if callback:
             callback(family.points[-1])
         cur = new
@@ -265,6 +281,8 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
             break
         if T_max is not None and new.T > T_max:
             family.special.append(dict(kind="period_growth", p=new.p, T=new.T, s=s, between=(i + 1, i + 1)))
+            if on_special:
+                on_special(family.special[-1])
             family.stop_reason = "T_max"
             break
     family.stats = vars(opts["stats"]).copy()
@@ -288,6 +306,7 @@ def locate_crossing(problem, orbit_a: Orbit, orbit_b: Orbit, kind, crossing_tol=
         U0, T = a.U0 + f * (b.U0 - a.U0), a.T + f * (b.T - a.T)
         ref = a if f < 0.5 else b
         o = solve_orbit(problem, U0, T, p, a.N, phase=(ref.U0, ref.trajectory.udot_end), **options)
+        o.trajectory.release()        # only U0, T, p, multipliers and udot_end are used (memory)
         g = crossing_value(o.multipliers, kind)
         if abs(g) <= crossing_tol or abs(b.p - a.p) <= 1e-14 * (1 + abs(p)):
             return p, o

@@ -165,8 +165,15 @@ class Trajectory:
         self.stats.factorizations += 1
         return _factorize(A, dense_limit, factorize)
 
+    def release(self):
+        """Drop the factorisations, masses and dR/dp (N + k of each: ~1 GB on the coarse
+        channel at N = 40), keeping the states and time derivatives; tangent() then raises."""
+        self.lus, self.masses, self.dRdp, self.released = [], [], [], True
+
     def tangent(self, dU0, dT=0.0, dp=0.0):
         """dU_end for perturbations (dU0, dT, dp) of the discrete map (exact linearisation)."""
+        if getattr(self, "released", False):
+            raise ValueError("this trajectory's factorisations were released (Trajectory.release)")
         if dp and not self.dRdp:
             raise ValueError("this trajectory was computed without with_parameter=True")
         self.stats.jacobian_products += 1

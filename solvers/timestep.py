@@ -1,4 +1,5 @@
-"""Implicit time integration of the DAE  R(U, Udot) = B(U) Udot + F(U) = 0  by BDF2 (or BDF1).
+"""Implicit time integration of the DAE  R(U, Udot) = B(U) Udot + F(U) = 0  by BDF2 (or BDF1,
+or Crank-Nicolson).
 
 The integrator sees a duck-typed `dae`: residual(U, Udot); jacobian(U, Udot) = dR/dU at fixed
 Udot, including d(B(U) Udot)/dU; mass(U) = B(U); optionally iteration_matrix(U, Udot, c) =
@@ -10,6 +11,13 @@ Scheme: variable-step BDF2, h = t_{n+1} - t_n, w = h / (t_n - t_{n-1}),
     Udot_{n+1} = [alpha (U_{n+1} - U_n) - gamma (U_n - U_{n-1})] / h,
     alpha = (1 + 2w) / (1 + w),  gamma = w^2 / (1 + w)        (BDF1: alpha = 1, gamma = 0),
 written on differences so that a constant state gives Udot = 0 exactly.
+Crank-Nicolson ("cn", fixed steps only): the trapezoidal rule U_{n+1} = U_n + h/2 (Udot_n +
+Udot_{n+1}), i.e. Udot_{n+1} = [2 (U_{n+1} - U_n) - h Udot_n] / h, with R(U_{n+1}, Udot_{n+1})
+= 0 imposed at the new time: every row, algebraic ones included (continuity, no-slip), holds
+exactly at each t_n, and theta = 1/2 applies to the differential part only.  A one-step
+method: it starts from Udot0 (zeros if None), which must be consistent (zero at a steady
+state); an inconsistent Udot0 leaves a neutral (-1)^n oscillation in the algebraic unknowns.
+Amplification factor for y' = mu y: z = (1 + mu h/2) / (1 - mu h/2).
 Start: [t0, t0 + dt] is covered by BDF1 at dt/2^k (k = start_levels, default 3), then BDF2 at
 dt/2^k, dt/2^(k-1), ..., dt/2.  Every state solves the discrete equations, so constraint rows
 hold from the first step (a Richardson start would miss them by O(dt^3)); the BDF1 error,
@@ -218,9 +226,12 @@ class _Integrator:
             self.dae.at_time(t_new)
         h = t_new - ts[-1]
         order = 1 if (o["scheme"] == "bdf1" or len(Us) == 1) else 2
-        alpha, gamma = bdf_coefficients(h, None if order == 1 else ts[-1] - ts[-2])
+        if o["scheme"] == "cn":                   # Udot_{n+1} = [2 (U - U_n) - h Udot_n] / h
+            alpha, back = 2.0, h * self.Udot
+        else:
+            alpha, gamma = bdf_coefficients(h, None if order == 1 else ts[-1] - ts[-2])
+            back = gamma * (Us[-1] - Us[-2]) if order == 2 else 0.0
         c = alpha / h
-        back = gamma * (Us[-1] - Us[-2]) if order == 2 else 0.0
 
         def udot(U):
             return (alpha * (U - Us[-1]) - back) / h
@@ -310,7 +321,8 @@ def integrate(dae, U0, t0=0.0, t_end=None, n_steps=None, dt=None, *, scheme="bdf
     dt: the fixed step (adaptive=False), or the first step size in adaptive mode.
     n_steps: fixed mode: stop at t0 + n_steps dt; adaptive: stop after n_steps accepted steps
       (both counted from the original t0, so a resumed run ends where the uninterrupted one does).
-    scheme: "bdf2" or "bdf1".  start_levels k: BDF2 starts with BDF1 at dt/2^k (module notes).
+    scheme: "bdf2", "bdf1" or "cn" (Crank-Nicolson, fixed steps; starts from Udot0).
+      start_levels k: BDF2 starts with BDF1 at dt/2^k (module notes).
     rtol, atol, error_weights (per component, e.g. 0 for pressures, whose index-2 error estimate
       is not meaningful): local error test of the adaptive mode, max norm.
     dt_min (default dt 2^-20), dt_max (default inf): a Newton failure halves h down to dt_min,
@@ -322,16 +334,18 @@ def integrate(dae, U0, t0=0.0, t_end=None, n_steps=None, dt=None, *, scheme="bdf
       absolute default fits every model.  Keep newton_rtol well below rtol in adaptive mode.
       max_iterations per fresh matrix; refresh_rate, refresh_iterations, refresh_shift: when
       the reused matrix is rebuilt (module notes).
-    Udot0: Udot at t0, only for observe() at t0 (zeros if None).
+    Udot0: Udot at t0 (zeros if None): for observe() at t0, and the starting derivative of cn.
     checkpoint, checkpoint_every: npz path written every k accepted steps, at the end, and for
       the last accepted step when an exception (also KeyboardInterrupt) stops the run.
     resume: a checkpoint path or a TimeResult.state; U0 (may be None) and t0 are then ignored.
     stop(t, U, series) -> str | None: a truthy return ends the run with that stop_reason.
     callback(info): progress after every accepted step; info has t, h, steps, iterations, stats.
     """
-    if scheme not in ("bdf1", "bdf2") or newton not in ("modified", "full"):
-        raise ValueError(f"scheme must be 'bdf1' or 'bdf2' (got {scheme!r}), "
+    if scheme not in ("bdf1", "bdf2", "cn") or newton not in ("modified", "full"):
+        raise ValueError(f"scheme must be 'bdf1', 'bdf2' or 'cn' (got {scheme!r}), "
                          f"newton 'modified' or 'full' (got {newton!r})")
+    if scheme == "cn" and adaptive:
+        raise ValueError("scheme 'cn' has fixed steps only (adaptive must be False)")
     if dt is None or not dt > 0:
         raise ValueError(f"dt must be > 0, got {dt!r}")
     if t_end is None and n_steps is None:
@@ -415,7 +429,7 @@ def integrate(dae, U0, t0=0.0, t_end=None, n_steps=None, dt=None, *, scheme="bdf
                 grow = min(max_growth, max(0.2, safety * err ** (-1 / (order + 1)))) if err else max_growth
                 # a small increase is not worth a new factorisation (alpha/h would move)
                 run.h = h * (1.0 if 1.0 <= grow < 1.2 else grow)
-            elif len(run.Us) > 1 or scheme == "bdf1":    # back to dt after a halving or the start
+            elif len(run.Us) > 1 or scheme != "bdf2":    # back to dt after a halving or the start
                 run.h = h * max_growth if adaptive else min(2 * h, dt)
             # (the BDF1 start step keeps its size: the next BDF2 step has ratio 1)
             row = {"t": t_new, **(observe(t_new, U, Udot) if observe else {})}

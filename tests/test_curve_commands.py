@@ -217,3 +217,15 @@ def test_resume_refuses_contradicting_options(tmp_path, capsys):
     assert "--mesh medium contradicts the file's mesh = coarse" in capsys.readouterr().err
     assert main(["neutral", "--resume", str(path), "--c-lambda-range", "10,300"]) == 2
     assert "--c-lambda-range 10,300 contradicts" in capsys.readouterr().err
+
+
+def test_neutral_zero_hopf_options(tmp_path, capsys):
+    """--zero-hopf is recorded in the curves file; --zero-hopf-nev below 1 is refused before
+    anything runs."""
+    out = str(tmp_path / "z.json")
+    assert main(["neutral", "--c-lambda", "100", "--re-start", "400", "--re-stop", "440",
+                 "--zero-hopf", "--zero-hopf-nev", "0", "--out", out]) == 2
+    assert "--zero-hopf-nev must be >= 1" in capsys.readouterr().err
+    with open(out) as f:
+        arguments = json.load(f)["arguments"]
+    assert arguments["zero_hopf"] is True and arguments["zero_hopf_nev"] == 0

@@ -165,3 +165,49 @@ def test_cycle_command_records_and_resumes(coarse, tmp_path):
     assert {"steady"} <= set(s["energy"])
     s2, r2 = run_cycle(coarse, par, resume=str(out), t_end=None)
     assert r2.t == pytest.approx(2.0)
+
+
+def test_cycles_are_counted_about_the_running_mean():
+    """A cycle whose mean is shifted from the steady value by more than its amplitude (as
+    near the c_lambda = 100 Hopf point: Re 434, amplitude 6.9e-4, mean 1.2e-3 below steady):
+    crossings of the steady value stop once the amplitude has grown, crossings of the running
+    mean do not.  Synthetic p_mid: steady + shift (A/A_s)^2 + A cos(w t) + 0.2 A^2/A_s cos(2 w t),
+    A ramping smoothly from 0 to A_s over [0, 60] and constant after, so that the saturated
+    signal is exactly T-periodic with a known amplitude and mean."""
+    from bifurc.cycles import SaturationTest
+    steady, A_s, shift, T = 2.1973, 6.9e-4, -1.23e-3, 6.885
+    t = np.arange(0, 30 * T, T / 100)
+    r = np.clip(t / 60.0, 0, 1)
+    A = A_s * (0.05 + 0.95 * r * r * (3 - 2 * r))
+    w = 2 * np.pi / T
+    p_mid = steady + shift * (A / A_s) ** 2 + A * np.cos(w * t) + 0.2 * A ** 2 / A_s * np.cos(2 * w * t)
+    one = np.linspace(0, T, 200001)                   # the saturated cycle, finely resolved
+    exact = steady + shift + A_s * np.cos(w * one) + 0.2 * A_s * np.cos(2 * w * one)
+    amplitude, mean = np.ptp(exact) / 2, steady + shift
+
+    about_steady = oscillation(t, p_mid, steady)
+    assert about_steady and max(c["end"] for c in about_steady) < 60.0   # none once saturated
+    cyc = oscillation(t, p_mid)
+    # the level is the previous cycle's mean, whose ends are crossings of earlier means:
+    # it settles within a few cycles of saturation (the level error squares per cycle)
+    late = [c for c in cyc if c["start"] > 60.0 + 5 * T]
+    print(f"about steady: {len(about_steady)} cycles, last ends at t = {about_steady[-1]['end']:.2f}; "
+          f"about the running mean: {len(cyc)} cycles, {len(late)} saturated, last {late[-1]}")
+    assert len(late) >= 15
+    for c in late:
+        assert abs(c["period"] - T) < 1e-9 * T
+        assert abs(c["amplitude"] - amplitude) < 1e-4 * amplitude
+        assert abs(c["mean"] - mean) < 1e-9
+
+    def monitor(stop):
+        series = {"t": [], "p_mid": []}
+        for k in range(len(t)):
+            series["t"].append(t[k])
+            series["p_mid"].append(p_mid[k])
+            reason = stop(t[k], None, series)
+            if reason:
+                return reason, t[k]
+        return None, t[-1]
+    reason, t_stop = monitor(SaturationTest())
+    assert reason == "limit_cycle" and 60.0 < t_stop < 60.0 + 6 * T
+    assert monitor(SaturationTest(steady))[0] is None           # the old detection never saturates

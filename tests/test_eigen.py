@@ -5,6 +5,7 @@ slepc4py cannot be imported. The pencils (tests/test_eigen_pencils.py) all have 
 singular, non-symmetric M.
 """
 import numpy as np
+import scipy.sparse as sp
 import pytest
 
 from solvers.eigen import eigs_near, leading_eigenvalues
@@ -108,6 +109,31 @@ def test_targets_merge_duplicates_and_keep_conjugate_pairs(backend):
         assert np.min(np.abs(mu - m.conj())) < 1e-10           # pairs complete
     assert np.all(np.diff(mu.real) <= 1e-12)                   # real part descending
     assert result.factorizations == 3 and result.solves > 3 * 6 and result.seconds > 0
+
+
+def test_loosely_converged_copies_from_two_targets_are_merged(backend):
+    # An eigenvalue found from two targets converges less well from the farther one; at a
+    # loose Krylov tolerance the copies differ by ~1e-3 (relative), far more than rounding.
+    # Each eigenvalue must still be reported once (an unstable pair counted twice would
+    # make a spurious crossing), and the better copy kept.
+    A, M, qz = pencil("oseen_beam")
+    for targets in ([0.5j, 1.5j], [0.0, 1j, 2j]):
+        result = eigs_near(A, M, targets, nev=8, tol=1e-5, residual_tol=1e-3, backend=backend)
+        mu = result.eigenvalues
+        gaps = np.abs(mu[:, None] - mu[None, :]) + np.eye(len(mu))
+        true_gap = np.abs(qz[:, None] - qz[None, :])[~np.eye(len(qz), dtype=bool)].min()
+        assert gaps.min() > 0.5 * true_gap                     # no eigenvalue twice
+        assert distance_to_qz(mu, qz).max() < 1e-4
+
+
+def test_close_distinct_eigenvalues_are_both_kept(backend):
+    # Eigenvalues 3e-4 apart with orthogonal eigenvectors are two eigenvalues, not copies.
+    n = 40
+    d = np.concatenate([[1j, 1j + 3e-4, -1j, -1j - 3e-4], -1.0 - np.arange(n - 4)])
+    A, M = sp.diags(d).tocsr(), sp.identity(n, format="csr")
+    result = eigs_near(A, M, [0.9j, 1.1j], nev=4, backend=backend, conjugates=False)
+    mu = result.eigenvalues
+    assert np.min(np.abs(mu - 1j)) < 1e-10 and np.min(np.abs(mu - (1j + 3e-4))) < 1e-10
 
 
 def test_eigenvectors_satisfy_the_pencil(backend):

@@ -26,7 +26,8 @@ def test_orbit_command_arguments_and_validation():
     assert (args.re, args.c_lambda, args.branch, args.from_hopf, args.continue_to, args.steps,
             args.mesh, args.out) == (430.0, 100.0, "lower", True, 450.0, 80, "coarse", "o.npz")
     assert args.run is run_orbit
-    for bad in (["--steps", "5"], ["--amplitude", "0"], ["--continue-to", "-1"], ["--ds", "0"], ["--omega", "-2"]):
+    for bad in (["--steps", "5"], ["--amplitude", "0"], ["--continue-to", "-1"], ["--ds", "0"], ["--omega", "-2"],
+                ["--orbit-index", "0"], ["--orbit-index", "-1", "--from-orbit", "o.npz"]):
         a = parser().parse_args(["orbit", "--re", "430", "--c-lambda", "100", *bad])
         with pytest.raises(ParameterError, match=bad[0][2:]):
             run_orbit(a)
@@ -253,3 +254,19 @@ def test_grow_from_hopf_on_the_normal_form():
     with pytest.raises(ValueError, match="amplitude"):
         next(grow_from_hopf(pr, HopfPoint(np.zeros(2), 0.0, 1.0, phi), 2 * start.orbit.U0, start.orbit.T,
                             points, 0.8, 100, dense_limit=200))
+
+
+def test_special_point_rows():
+    """The JSON row of a family's special point: multipliers as pairs, refined or not, and the
+    test function of the crossing (|mu| - 1 of the real negative multiplier nearest -1 for a
+    period doubling, of the complex one nearest the circle for Neimark-Sacker; none at a fold)."""
+    from bifurc.orbit_commands import _special_row
+    mu = np.array([1.0, -1.0 + 3e-9, 0.5 + 0.5j, 0.5 - 0.5j, 0.2])
+    pd = _special_row({"kind": "period_doubling", "p": 434.8, "T": 6.88, "between": (0, 1),
+                       "orbit": object(), "multipliers": mu})
+    assert pd["refined"] and pd["multipliers"][1] == [-1.0 + 3e-9, 0.0] and "orbit" not in pd
+    assert pd["test_function"] == pytest.approx(-3e-9, abs=1e-15)
+    ns = _special_row({"kind": "neimark_sacker", "p": 1.0, "T": 1.0, "orbit": None, "multipliers": mu})
+    assert not ns["refined"] and ns["test_function"] == pytest.approx(np.sqrt(0.5) - 1)
+    fold = _special_row({"kind": "fold", "p": 1.0, "T": 1.0, "orbit": None})
+    assert fold["test_function"] is None and fold["multipliers"] == []

@@ -71,9 +71,19 @@ def test_neimark_sacker_on_a_product_of_oscillators():
     model = TwoOscillators()
     found = []
     for N in (60, 120):
+        family_points = []
         orbit = solve_orbit(model, np.array([1.05, 0.0, 0.0, 0.0]), 6.0, -0.3, N)
-        family = continue_orbits(model, orbit, p_end=0.3, ds=0.1, ds_max=0.2)
+        seen = []                                       # on_special: each point once, as found
+        family = continue_orbits(model, orbit, p_end=0.3, ds=0.1, ds_max=0.2,
+                                 on_special=lambda d: seen.append((d["kind"], len(family_points))),
+                                 callback=lambda q: family_points.append(q))
         ns = [s for s in family.special if s["kind"] == "neimark_sacker"]
+        # reported once, before the callback of the point after it (the callback had seen i points)
+        assert seen == [("neimark_sacker", ns[0]["between"][0])]
+        traj = ns[0]["orbit"].trajectory           # factorisations released, states kept (memory)
+        assert traj.lus == [] and traj.states.shape == (N + 3, 4)
+        with pytest.raises(ValueError, match="released"):
+            traj.tangent(np.zeros(4))
         assert [s["kind"] for s in family.special] == ["neimark_sacker"] and ns[0]["orbit"] is not None
         mu = ns[0]["multipliers"]
         pair = mu[np.abs(mu.imag) > 1e-6]

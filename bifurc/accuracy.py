@@ -1,0 +1,437 @@
+"""Accuracy ladders: how each reported number changes with the mesh and the time step, what
+it costs, and its Richardson-extrapolated limit (issue 13).
+
+Spatial rungs are the systematic refinement family coarse*r (every mesh count of the coarse
+level times r, the same grading: solvers/mesh.py), h = mesh_h(r) (1/r up to the rounding of
+the counts to even numbers); temporal rungs are N BDF2 steps
+per period on the first rung's mesh, h = 1/N.  The quantities (new law, parallel outlet,
+p_e = 1.95; all dimensionless, MODEL.md):
+
+- fold_upper, fold_lower: the two limit points in Re of c_lambda = 1600 (a trace Re 201 ->
+  202.8, ds 0.3, through both: benchmarks/fold_convergence.py);
+- p0: p_upstream, the pressure at the inlet's upper corner vertex (x = -Lu, y = 1;
+  solvers/observables.py) of the steady state at c_lambda = 1600, Re = 100 (one branch there);
+- hopf_re, hopf_omega: the c_lambda = 100 lower-branch Hopf point found on coarse at
+  Re 429.832601, omega 0.914448, followed up the ladder: on each rung the steady state at
+  the previous rung's Re_H, the eigenpair nearest i omega_prev (one shift-invert target),
+  then Newton on the minimally augmented Hopf system (continuation.hopfcurve) at fixed
+  c_lambda; a Newton failure or a jump (|d omega| > 0.25 omega or |d Re| > 25) ends the
+  ladder with "mode lost" instead of a value;
+- period: the period T of the cycle with amplitude A (default 0.05) along the Hopf point's
+  eigenvector, Re free (the constraint of solvers.orbit_family.cycle_from_hopf), on the
+  first rung, for each N; the cycle of one N starts the next.
+
+Cost of a rung: wall seconds, factorisations and solves (solvers.linear.FACTOR_STATS), and
+lu_equivalents = seconds / lu_seconds, lu_seconds one numeric factorisation of that rung's
+Jacobian (pattern analysed; measured in the same run, outside the rung's count): the
+cost in LUs of its own mesh.  Seconds compare rungs (the cost-error plot).
+
+Richardson (`extrapolate`): the observed order p from each three consecutive rungs (v_i -
+v_{i+1}) / (v_{i+1} - v_{i+2}) = (h_i^p - h_{i+1}^p) / (h_{i+1}^p - h_{i+2}^p), the limit
+from the last three.  Differences of the last three that change sign, or p outside
+ORDER_RANGE, mean "not in the asymptotic range": no limit and no errors are reported then
+(a sign change among coarser rungs is named in the status).
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from solvers import linear
+
+from .params import ParameterError, RunFailed
+
+QUANTITIES = ("folds", "p0", "hopf", "period")
+LADDERS = {"folds": ("fold_upper", "fold_lower"), "p0": ("p0",), "hopf": ("hopf_re", "hopf_omega"),
+           "period": ("period",)}
+ORDER_RANGE = (0.5, 8.0)        # observed orders outside: not in the asymptotic range
+FOLD_C_LAMBDA, FOLD_TRACE = 1600.0, (201.0, 202.8, 0.3)        # Re start, stop, ds
+P0_RE, P0_C_LAMBDA = 100.0, 1600.0
+HOPF_C_LAMBDA = 100.0
+HOPF_COARSE = (429.832601, 0.914448)   # `bifurc branch --c-lambda 100 --re-start 400 --re-stop 500 --stability`
+HOPF_JUMP = (25.0, 0.25)               # |d Re| and |d omega| / omega beyond which the mode is lost
+HOPF_TOL = 1e-15      # on max|(F, g)|: below the round-off floor, so Newton stops on its step
+                      # (solvers.newton step_tol: |dx| <= 1e-12 (1 + max|x|)): g scales with
+                      # |Re mu| times |B| (~1e-4 on coarse), so any residual test on it accepts
+                      # a start that is not yet a Hopf point (measured: |g| < 1e-12 at Re mu 3e-10);
+                      # for the same reason |R|_2 is no merit function: plain Newton steps
+PERIOD_AMPLITUDE = 0.05
+
+__all__ = ["richardson", "extrapolate", "mesh_h", "pareto_front", "Meter", "fold_rung", "p0_rung", "hopf_rung",
+           "period_ladder", "plot_accuracy", "QUANTITIES", "LADDERS"]
+
+
+def richardson(h, v):
+    """(order p, limit) from three (h, v) pairs, h decreasing, any ratios h_i / h_{i+1}:
+    v_h = v_0 + C h^p fitted exactly; (nan, nan) when no p in [0.1, 10] fits (the
+    differences change sign or shrink too slowly or too fast)."""
+    from scipy.optimize import brentq
+    h, v = [float(x) for x in h], [float(x) for x in v]
+    d1, d2 = v[0] - v[1], v[1] - v[2]
+    if d2 == 0 or d1 == 0:
+        return float("nan"), float("nan")
+    ratio = d1 / d2
+    f = lambda p: (h[0] ** p - h[1] ** p) / (h[1] ** p - h[2] ** p) - ratio
+    try:
+        p = brentq(f, 0.1, 10.0, xtol=1e-14)
+    except ValueError:
+        return float("nan"), float("nan")
+    return p, v[2] - d2 / ((h[1] / h[2]) ** p - 1)
+
+
+def extrapolate(h, v, order_range=ORDER_RANGE):
+    """Observed orders (one per three consecutive rungs), the Richardson limit of the last
+    three, each rung's error v_i - limit, and a status ("asymptotic", or why not)."""
+    h, v = np.asarray(h, dtype=float), np.asarray(v, dtype=float)
+    out = {"orders": [], "order": None, "limit": None, "errors": None}
+    if len(v) < 3:
+        out["status"] = f"needs three rungs for an order (has {len(v)})"
+        return out
+    out["orders"] = [richardson(h[i:i + 3], v[i:i + 3])[0] for i in range(len(v) - 2)]
+    d = np.diff(v)
+    if d[-2] * d[-1] <= 0:
+        out["status"] = "not in the asymptotic range: the differences of the last three rungs change sign"
+        return out
+    p, limit = richardson(h[-3:], v[-3:])
+    lo, hi = order_range
+    if not lo <= p <= hi:
+        out["status"] = (f"not in the asymptotic range: observed order {p:.3g} of the last three rungs "
+                         f"outside [{lo:g}, {hi:g}]")
+        return out
+    out.update(order=p, limit=limit, errors=[float(x - limit) for x in v], status="asymptotic")
+    turns = [i + 1 for i in range(len(d) - 1) if d[i] * d[i + 1] <= 0]
+    if turns:      # the limit stands on the last three; say which coarser rungs are outside
+        out["status"] = (f"asymptotic over the last three rungs only: the differences change sign "
+                         f"at rung {turns[-1] + 1} of {len(v)} (1 = coarsest)")
+    return out
+
+
+def pareto_front(cost, error):
+    """Indices of the rungs no other rung beats in both cost and |error| (ascending cost)."""
+    order = np.argsort(cost, kind="stable")
+    front, best = [], np.inf
+    for i in order:
+        if abs(error[i]) < best:
+            front.append(int(i))
+            best = abs(error[i])
+    return front
+
+
+class Meter:
+    """Wall seconds, factorisations and solves (solvers.linear.FACTOR_STATS) of a block."""
+
+    def __enter__(self):
+        self._stats, self._t0 = dict(linear.FACTOR_STATS), time.perf_counter()
+        return self
+
+    def __exit__(self, *exc):
+        self.seconds = time.perf_counter() - self._t0
+        self.factorizations = linear.FACTOR_STATS["factorizations"] - self._stats["factorizations"]
+        self.solves = linear.FACTOR_STATS["solves"] - self._stats["solves"]
+        return False
+
+    def row(self, lu_seconds):
+        return {"seconds": self.seconds, "factorizations": int(self.factorizations),
+                "solves": int(self.solves), "lu_seconds": lu_seconds,
+                "lu_equivalents": self.seconds / lu_seconds}
+
+
+def lu_seconds(channel, U, par):
+    """One numeric factorisation of the Jacobian at (U, par), its pattern analysed before."""
+    J = channel.model.jacobian(U, par)
+    linear.factorize(J)
+    t0 = time.perf_counter()
+    linear.factorize(J)
+    return time.perf_counter() - t0
+
+
+def mesh_h(scale):
+    """h of coarse*scale relative to coarse: sqrt(triangles of coarse / triangles), = 1/scale
+    when every count scales exactly (integer scales; 1.5 rounds 45 -> 44 and 81 -> 80 columns)."""
+    from solvers.mesh import channel_mesh
+    return float(np.sqrt(channel_mesh("coarse").n_triangles / channel_mesh("coarse", scale=scale).n_triangles))
+
+
+def _rung_row(channel, scale, meter, lu):
+    return {"rung": float(scale), "h": mesh_h(scale), "mesh": channel.level, "dofs": int(channel.model.n),
+            "triangles": int(channel.cmesh.n_triangles), **meter.row(lu)}
+
+
+def fold_rung(scale):
+    """(row, (upper, lower)): the two limit points of c_lambda = 1600 on coarse*scale."""
+    from .branches import trace_branch
+    from .channel import Channel
+    from .params import make_parameters
+    ch = Channel("coarse", scale=scale)
+    start, stop, ds = FOLD_TRACE
+    par = make_parameters(re=start, c_lambda=FOLD_C_LAMBDA)
+    with Meter() as m:
+        b = trace_branch(ch, par, start, stop, ds=ds)
+    folds = sorted(((sp.param, sp) for sp in b.folds), key=lambda t: -t[0])
+    if len(folds) != 2:
+        raise RuntimeError(f"the trace Re {start:g} -> {stop:g} on {ch.level} found {len(folds)} "
+                           "limit points, not 2")
+    lu = lu_seconds(ch, folds[0][1].state, par.replace(re=folds[0][0]))
+    return _rung_row(ch, scale, m, lu), (folds[0][0], folds[1][0])
+
+
+def p0_rung(scale):
+    """(row, p_upstream) of the steady state at c_lambda = 1600, Re = 100 on coarse*scale."""
+    from .channel import Channel
+    from .params import make_parameters
+    ch = Channel("coarse", scale=scale)
+    par = make_parameters(re=P0_RE, c_lambda=P0_C_LAMBDA)
+    with Meter() as m:
+        st = ch.steady(par)
+    return _rung_row(ch, scale, m, lu_seconds(ch, st.U, par)), float(st.observables["p_upstream"])
+
+
+def hopf_rung(scale, re_guess, omega_guess):
+    """(row, hopf) on coarse*scale from the mode nearest i omega_guess at Re = re_guess (lower
+    branch, c_lambda = 100): hopf = dict(re, omega, start_eigenvalue, u, phi (-J phi = i omega
+    B phi)), or dict(lost=reason) when Newton fails or the mode jumps (HOPF_JUMP)."""
+    from continuation.hopfcurve import HopfCurveProblem
+    from solvers.newton import NewtonError, newton
+    from .channel import Channel
+    from .curves import ChannelTwoParameters
+    from .params import make_parameters
+    from .problem import ChannelProblem
+    from .stability import spectrum
+    ch = Channel("coarse", scale=scale)
+    par = make_parameters(re=re_guess, c_lambda=HOPF_C_LAMBDA)
+    hopf = {}
+    with Meter() as m:
+        U = ch.steady(par, branch="lower").U
+        sp = spectrum(ChannelProblem(ch, par), U, re_guess, nev=4, targets=[1j * omega_guess])
+        pairs = sp.complex_pairs()
+        if pairs.size == 0:
+            hopf["lost"] = f"no complex eigenvalue near {omega_guess:.6g}i at Re {re_guess:.6g}"
+        else:
+            lam = pairs[np.argmin(np.abs(pairs - 1j * omega_guess))]
+            hopf["start_eigenvalue"] = [float(lam.real), float(lam.imag)]
+            two = ChannelTwoParameters(ch, par)
+            system = HopfCurveProblem(two, U, re_guess, HOPF_C_LAMBDA, float(lam.imag))
+            try:
+                res = newton(lambda x: system.residual(x, HOPF_C_LAMBDA),
+                             lambda x: system.jacobian(x, HOPF_C_LAMBDA),
+                             system.x0(U, re_guess, lam.imag), tol=HOPF_TOL, max_iterations=15,
+                             factorize=system.factorize, line_search=False)
+                u, re, omega = system.split(res.x)
+                hopf.update(re=float(re), omega=float(omega), u=u, newton_iterations=res.iterations,
+                            phi=np.conj(system.eigenvectors(res.x, HOPF_C_LAMBDA)[0]))
+                if abs(re - re_guess) > HOPF_JUMP[0] or abs(omega - omega_guess) > HOPF_JUMP[1] * omega_guess:
+                    hopf["lost"] = (f"the Hopf system converged to another point (Re {re:.6g}, omega "
+                                    f"{omega:.6g}) from Re {re_guess:.6g}, omega {omega_guess:.6g}")
+            except NewtonError as err:
+                hopf["lost"] = (f"the eigenvalue nearest {omega_guess:.6g}i at Re {re_guess:.6g} is "
+                                f"{lam.real:+.4g}{lam.imag:+.4g}i and Newton on the Hopf system from it "
+                                f"failed ({str(err).splitlines()[0]})")
+    return _rung_row(ch, scale, m, lu_seconds(ch, U, par)), hopf
+
+
+def period_ladder(scale, hopf, steps, amplitude=PERIOD_AMPLITUDE, tol=1e-8, log=None):
+    """Yields (row, (T, Re)) for each N in steps: the cycle of amplitude `amplitude` along the
+    Hopf eigenvector (Re free) on coarse*scale, each one started from the previous; log(line)
+    after every residual evaluation of the orbit Newton."""
+    from solvers.orbit_family import normalised_eigenvector
+    from solvers.orbits import solve_orbit
+    from .channel import Channel
+    from .orbits import ChannelOrbitProblem
+    from .params import make_parameters
+    ch = Channel("coarse", scale=scale)
+    par = make_parameters(re=hopf["re"], c_lambda=HOPF_C_LAMBDA)
+    problem = ChannelOrbitProblem(ch, par)
+    u, phi = np.asarray(hopf["u"], float), normalised_eigenvector(hopf["phi"])
+    e = phi.real / (phi.real @ phi.real)
+    U0, T, re = u + amplitude * phi.real, 2 * np.pi / hopf["omega"], hopf["re"]
+    for N in steps:
+        with Meter() as m:
+            o = solve_orbit(problem, U0, T, re, int(N), phase=(u, -phi.imag),
+                            constraint=(e, 0.0, 0.0, amplitude + e @ u), tol=tol,
+                            factorize=problem.factorize, dense_limit=0, multipliers=False,
+                            callback=log and (lambda i: log(
+                                f"accuracy: period N = {N}: Newton {i['iteration']}, max|Phi - U0| = "
+                                f"{i['residual']:.2e}, T = {i['T']:.7f}, Re = {i['p']:.6f}")))
+        U0, T, re = o.U0, float(o.T), float(o.p)
+        J = problem.jacobian(u, np.zeros_like(u), hopf["re"]) + 1.5 * N / T * problem.mass(u, hopf["re"])
+        problem.factorize(J)
+        t0 = time.perf_counter()
+        problem.factorize(J)
+        row = {"rung": int(N), "h": 1.0 / N, "mesh": ch.level, "dofs": int(ch.model.n),
+               "newton_iterations": int(o.iterations), **m.row(time.perf_counter() - t0)}
+        yield row, (T, re)
+
+
+def plot_accuracy(result, path):
+    """Cost-error figure: |error vs the Richardson limit| against wall seconds, log-log, one
+    line per ladder in the asymptotic range, its Pareto front ringed.  matplotlib's object
+    interface (no backend chosen here)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=(7, 5))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    skipped = []
+    for name, lad in result["ladders"].items():
+        a = lad.get("analysis", {})
+        if not a.get("errors"):
+            skipped.append(name)
+            continue
+        cost = np.array([r["seconds"] for r in lad["rungs"]])
+        err = np.abs(np.array(a["errors"]))
+        keep = err > 0
+        line, = ax.loglog(cost[keep], err[keep], "o-", label=f"{name} (order {a['order']:.2f})")
+        front = [i for i in pareto_front(cost, err) if keep[i]]
+        ax.loglog(cost[front], err[front], "s", ms=11, mfc="none", color=line.get_color())
+        for c, e_, r in zip(cost[keep], err[keep], np.array(lad["rungs"])[keep]):
+            ax.annotate(f"{r['rung']:g}", (c, e_), textcoords="offset points", xytext=(4, 4), fontsize=7)
+    ax.set_xlabel("wall time of the rung [s]")
+    ax.set_ylabel("|value - Richardson limit|")
+    title = "cost and error per rung (squares: Pareto front)"
+    if skipped:
+        title += "\nno Richardson limit (see the table): " + ", ".join(skipped)
+    ax.set_title(title, fontsize=9)
+    if ax.lines:
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+# --- the `bifurc accuracy` command ------------------------------------------------------------
+
+def _number_list(name, text, kind, lo, hi, unit):
+    try:
+        values = [kind(x) for x in str(text).split(",")]
+    except ValueError:
+        values = None
+    if (not values or len(values) > 6 or any(not lo <= x <= hi for x in values)
+            or any(b <= a for a, b in zip(values, values[1:]))):
+        raise ParameterError(f"{name} must be 1 to 6 increasing {unit} in [{lo:g}, {hi:g}] separated "
+                               f"by commas (got {text!r})")
+    return values
+
+
+def check_arguments(args):
+    """(quantities, rungs, steps) from the command's arguments; ParameterError otherwise."""
+    names = [q.strip() for q in str(args.quantity).split(",")]
+    if any(q not in QUANTITIES + ("all",) for q in names):
+        raise ParameterError(f"quantity must be folds, p0, hopf, period or all, or a comma list of "
+                               f"them (got {args.quantity!r})")
+    quantities = list(QUANTITIES) if "all" in names else [q for q in QUANTITIES if q in names]
+    rungs = _number_list("rungs", args.rungs, float, 0.5, 4.0, "mesh scales r (coarse*r)")
+    steps = _number_list("steps", args.steps, int, 10, 2000, "integers (BDF2 steps per period)")
+    if not args.amplitude > 0:
+        raise ParameterError(f"amplitude must be > 0 (got {args.amplitude})")
+    if args.plot and not str(args.plot).lower().endswith((".png", ".pdf", ".svg")):
+        raise ParameterError(f"plot must be a .png, .pdf or .svg file (got {args.plot!r})")
+    return quantities, rungs, steps
+
+
+def add_accuracy_command(sub):
+    p = sub.add_parser("accuracy", help="accuracy ladders: folds, p0, a Hopf point and a cycle period "
+                       "on refined meshes and time steps; orders, Richardson limits, cost")
+    p.add_argument("--quantity", default="folds,p0,hopf", help="folds, p0, hopf, period or all, or a "
+                   "comma list (default folds,p0,hopf: ~27 min on r = 1,1.5,2; period: 13 min at N = 20, "
+                   "33 min at N = 40, about twice per doubling; measured on a loaded 2-core machine)")
+    p.add_argument("--rungs", default="1,1.5,2", help="mesh scales r of coarse*r, increasing, in "
+                   "[0.5, 4] (default 1,1.5,2; medium is about coarse*2)")
+    p.add_argument("--steps", default="20,40,80", help="BDF2 steps per period of the period ladder, "
+                   "increasing integers >= 10 (default 20,40,80), on the first rung's mesh")
+    p.add_argument("--amplitude", type=float, default=PERIOD_AMPLITUDE, help="amplitude of the "
+                   f"cycle of the period ladder along the Hopf eigenvector (> 0; default {PERIOD_AMPLITUDE})")
+    p.add_argument("--json", metavar="FILE", help="results, rewritten after every rung")
+    p.add_argument("--plot", metavar="FILE", help="cost-error figure (.png, .pdf or .svg)")
+    p.set_defaults(run=run_accuracy)
+    return p
+
+
+def _print_ladder(name, lad):
+    a = lad["analysis"]
+    print(f"{name} ({lad['variable']}):")
+    print(f"  {'rung':>6} {'dofs':>7} {'value':>16} {'seconds':>8} {'LUs':>5} {'LU-eq':>7} {'error':>10}")
+    for i, r in enumerate(lad["rungs"]):
+        err = f"{a['errors'][i]:+10.2e}" if a.get("errors") else f"{'-':>10}"
+        print(f"  {r['rung']:>6g} {r['dofs']:>7d} {r['value']:16.9f} {r['seconds']:8.1f} "
+              f"{r['factorizations']:>5d} {r['lu_equivalents']:7.0f} {err}")
+    orders = ", ".join(f"{p:.3f}" for p in a["orders"]) or "-"
+    limit = f"{a['limit']:.9f}" if a.get("limit") is not None else "-"
+    print(f"  observed orders {orders}; limit {limit}; {a['status']}")
+    if lad.get("lost"):
+        print(f"  mode lost on rung {lad['lost']['rung']:g}: {lad['lost']['reason']}")
+
+
+def run_accuracy(args):
+    from .commands import failure_names, note
+    from .storage import write_json
+    quantities, rungs, steps = check_arguments(args)
+    result = {"quantities": quantities, "rungs": rungs, "steps": steps, "amplitude": args.amplitude,
+              "settings": {"law": "new", "outlet": "parallel", "p_e": 1.95, "fold_c_lambda": FOLD_C_LAMBDA,
+                           "p0": {"re": P0_RE, "c_lambda": P0_C_LAMBDA, "observable": "p_upstream"},
+                           "hopf": {"c_lambda": HOPF_C_LAMBDA, "coarse_start": HOPF_COARSE}},
+              "ladders": {}}
+    saved = lambda: f"the rungs done are in {args.json}" if args.json else "rungs done: see the progress lines"
+    t_start = time.perf_counter()
+
+    def add(name, variable, row, value):
+        lad = result["ladders"].setdefault(name, {"variable": variable, "rungs": []})
+        lad["rungs"].append({**row, "value": float(value)})
+        lad["analysis"] = extrapolate([r["h"] for r in lad["rungs"]], [r["value"] for r in lad["rungs"]])
+        note(f"accuracy: {name} on {row['mesh']}" + (f", N = {row['rung']}" if variable == "steps" else "")
+             + f" ({row['dofs']} dofs): {value:.10g}, {row['seconds']:.1f} s, {row['factorizations']} LUs, "
+             f"{row['lu_equivalents']:.0f} LU-eq")
+        if args.json:
+            write_json(args.json, result)
+
+    for r in rungs if "folds" in quantities else []:
+        with failure_names(f"accuracy: folds on coarse*{r:g}", saved):
+            row, (up, low) = fold_rung(r)
+        add("fold_upper", "mesh", row, up)
+        add("fold_lower", "mesh", row, low)
+    for r in rungs if "p0" in quantities else []:
+        with failure_names(f"accuracy: p0 on coarse*{r:g}", saved):
+            row, value = p0_rung(r)
+        add("p0", "mesh", row, value)
+    first = None
+    re, omega = HOPF_COARSE
+    for r in rungs if ("hopf" in quantities or "period" in quantities) else []:
+        with failure_names(f"accuracy: Hopf point on coarse*{r:g} from Re {re:.6g}, omega {omega:.6g}", saved):
+            row, hopf = hopf_rung(r, re, omega)
+        if "lost" in hopf:
+            note(f"accuracy: Hopf mode lost on coarse*{r:g}: {hopf['lost']}")
+            for name in LADDERS["hopf"]:
+                result["ladders"].setdefault(name, {"variable": "mesh", "rungs": [],
+                                                    "analysis": extrapolate([], [])})["lost"] = \
+                    {"rung": r, "reason": hopf["lost"], "start_eigenvalue": hopf.get("start_eigenvalue"),
+                     "seconds": row["seconds"]}
+            if args.json:
+                write_json(args.json, result)
+            break
+        first = first or hopf
+        if "hopf" in quantities:
+            row.update(start_eigenvalue=hopf["start_eigenvalue"], newton_iterations=hopf["newton_iterations"])
+            add("hopf_re", "mesh", row, hopf["re"])
+            add("hopf_omega", "mesh", row, hopf["omega"])
+        re, omega = hopf["re"], hopf["omega"]
+        if "hopf" not in quantities:
+            break
+    if "period" in quantities:
+        if first is None:
+            raise RunFailed(f"accuracy: period: no Hopf point on coarse*{rungs[0]:g} to start the "
+                            f"cycles from; {saved()}")
+        ladder = period_ladder(rungs[0], first, steps, args.amplitude, log=note)
+        for N in steps:
+            with failure_names(f"accuracy: period with N = {N} on coarse*{rungs[0]:g}", saved):
+                row, (T, re_cycle) = next(ladder)
+            row["re"] = re_cycle
+            add("period", "steps", row, T)
+    result["seconds"] = time.perf_counter() - t_start
+    for name, lad in result["ladders"].items():
+        _print_ladder(name, lad)
+    print(f"total {result['seconds']:.0f} s")
+    if args.json:
+        write_json(args.json, result)
+    if args.plot:
+        plot_accuracy(result, args.plot)
+        print(f"wrote {args.plot}")
+    return 0
