@@ -121,6 +121,10 @@ def build_parser():
     p.add_argument("--branch", default="upper", help="upper (default) or lower")
     p.add_argument("--start", default="perturb", help="perturb (c_lambda + 1 %%, default) or hopf")
     p.add_argument("--dt", type=float, default=0.01, help="time step (> 0; default 0.01)")
+    from .cycles import START_AMPLITUDE
+    p.add_argument("--amplitude", type=float, help="with --start hopf: the largest wall displacement "
+                   f"of the eigenvector perturbation (> 0; default {START_AMPLITUDE:g}); start near "
+                   "the cycle's own size to reach it quickly")
     until = p.add_mutually_exclusive_group()
     until.add_argument("--periods", type=int, help="stop after N periods of p_mid (not with --t-end)")
     until.add_argument("--t-end", type=float, help="stop at time T (not with --periods)")

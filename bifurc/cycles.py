@@ -153,7 +153,10 @@ class SaturationTest:
         return None
 
 
-def start_state(channel, par, branch, start, amplitude=1e-3, band=(1.5, 3), log=None):
+START_AMPLITUDE = 1e-3      # largest wall displacement of the `hopf` start's perturbation
+
+
+def start_state(channel, par, branch, start, amplitude=START_AMPLITUDE, band=(1.5, 3), log=None):
     """(U_start, U_steady): the steady state on the branch and the perturbed start."""
     from solvers.steady import solve_steady
     from .branches import steady_on_branch
@@ -195,7 +198,7 @@ def load_checkpoint_meta(path):
 
 def run_cycle(channel, par, branch="upper", start="perturb", dt=0.01, periods=None, t_end=None,
               out=None, resume=None, callback=None, sat_tol=1e-3, checkpoint_every=50, log=None,
-              on_period=None):
+              on_period=None, amplitude=START_AMPLITUDE):
     """Integrate from the perturbed steady state; returns a summary dict (see cycle_summary)
     and the TimeResult.  The run is checkpointed in `out` (npz) with its settings in
     `out`.meta.json, and resumes from them with resume=out.  on_period: see SaturationTest."""
@@ -211,10 +214,12 @@ def run_cycle(channel, par, branch="upper", start="perturb", dt=0.01, periods=No
         if t_end is not None:
             check_positive("t_end", t_end)
         out = out or "cycle.npz"
-        U_start, U0 = start_state(channel, par, branch, start, log=log)
+        check_positive("amplitude", amplitude)
+        U_start, U0 = start_state(channel, par, branch, start, amplitude, log=log)
         steady = channel.energy(U0, par)
         meta = {"mesh": channel.level, "params": channel.params_info(par), "branch": branch,
                 "start": start, "dt": dt, "periods": periods, "t_end": t_end,
+                "amplitude": amplitude if start == "hopf" else None,
                 "steady": {"observables": channel.observables(U0),
                            "wall": ChannelDAE(channel, par).wall(U0).tolist(),
                            "energy": {k: steady[k] for k in ("P", "F", "D", "P_reaction", "F_volume")}}}
@@ -303,6 +308,10 @@ def cycle_command(args):
         if args.start not in ("perturb", "hopf"):
             raise ParameterError(f"start must be perturb or hopf (got {args.start!r})")
         check_positive("dt", args.dt)
+        if args.amplitude is not None:
+            if args.start != "hopf":
+                raise ParameterError("--amplitude applies to --start hopf only")
+            check_positive("amplitude", args.amplitude)
         if args.periods is None and args.t_end is None:
             raise ParameterError("cycle needs --periods N (>= 1) or --t-end T (> 0)")
         if args.periods is not None and args.periods < 1:
@@ -333,7 +342,7 @@ def cycle_command(args):
         summary, result = integrate_cycle(ch, par, branch=args.branch, start=args.start, dt=args.dt,
                                           periods=args.periods, t_end=args.t_end, out=out,
                                           resume=args.resume, callback=step, log=note,
-                                          on_period=period)
+                                          on_period=period, amplitude=args.amplitude or START_AMPLITUDE)
     s = summary
     rows = [("state", s["state"]), ("stop reason", s["stop_reason"]), ("cycles", s["cycles"]),
             ("period", s["period"]), ("amplitude of p_mid", s["amplitude_p_mid"]),

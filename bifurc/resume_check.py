@@ -166,4 +166,6 @@ def cycle_record(meta):
     """{dest: value} of the `cycle` options a checkpoint's meta.json recorded."""
     rec = model_record(meta["params"], meta["mesh"])
     rec.update({k: meta[k] for k in ("branch", "start", "dt", "periods", "t_end")})
+    if meta.get("amplitude") is not None:
+        rec["amplitude"] = meta["amplitude"]
     return rec

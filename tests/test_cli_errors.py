@@ -280,6 +280,8 @@ def test_period_lines():
     (["cycle", "--re", "30", "--t-end", "-1"], "t_end must be > 0"),
     (["cycle", "--re", "30", "--periods", "0"], "periods must be >= 1"),
     (["cycle", "--re", "30", "--periods", "2", "--start", "kick"], "start must be perturb or hopf"),
+    (["cycle", "--re", "30", "--periods", "2", "--amplitude", "1e-5"], "--amplitude applies to --start hopf only"),
+    (["cycle", "--re", "30", "--periods", "2", "--start", "hopf", "--amplitude", "0"], "amplitude must be > 0"),
 ])
 def test_input_errors_are_one_line_with_status_2(argv, word, tmp_path, capsys):
     garbage = tmp_path / "g.npz"

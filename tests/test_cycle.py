@@ -211,3 +211,12 @@ def test_cycles_are_counted_about_the_running_mean():
     reason, t_stop = monitor(SaturationTest())
     assert reason == "limit_cycle" and 60.0 < t_stop < 60.0 + 6 * T
     assert monitor(SaturationTest(steady))[0] is None           # the old detection never saturates
+
+
+def test_hopf_start_has_the_amplitude_asked_for(coarse):
+    """start = hopf: the steady state plus the least stable complex eigenvector's real part,
+    scaled so that its largest wall displacement is `amplitude` (bifurc cycle --amplitude)."""
+    from bifurc.cycles import start_state
+    from bifurc.params import make_parameters
+    U, U0 = start_state(coarse, make_parameters(re=199.0), "upper", "hopf", 1e-5)
+    assert np.abs((U - U0)[coarse.model.b_slice][::2]).max() == pytest.approx(1e-5, rel=1e-12)
