@@ -24,12 +24,12 @@ def measure(level):
     from bifurc.problem import ChannelProblem
     from bifurc.stability import spectrum
     from solvers import linear
-    from solvers.steady import solve_steady
+    from channel.steady import solve_steady
     from solvers.timestep import integrate
     ch = Channel(level)
     par = make_parameters(re=195.0)
     U = ch.steady(par).U
-    J = ch.model.jacobian(U, par)
+    J = ch.model.jacobian(U, None, par)
     linear._PATTERNS.clear()
     t = time.perf_counter(); linear.factorize(J); lu_full = time.perf_counter() - t
     t = time.perf_counter(); linear.factorize(J); lu_num = time.perf_counter() - t

@@ -38,7 +38,7 @@ def one_lu(channel, U, par):
     the first includes the symbolic analysis of the pattern, the second reuses it (median
     of three)."""
     from solvers import linear
-    J = channel.model.jacobian(U, par)
+    J = channel.model.jacobian(U, None, par)
     t = time.perf_counter(); linear.factorize(J); first = time.perf_counter() - t
     times = []
     for _ in range(3):

@@ -40,10 +40,10 @@ from bifurc.params import make_parameters
 from bifurc.problem import ChannelProblem
 from bifurc.reach import steady_at
 from bifurc.stability import spectrum
-from solvers import fluid as fl
-from solvers.model import FluidBeamModel
-from solvers.observables import Observer
-from solvers.steady import solve_steady
+from channel.effects import Blocks
+from channel.model import Evaluation, FluidBeamModel
+from channel.observables import Observer
+from channel.steady import solve_steady
 
 CASES = [(1600.0, 199.0, "upper"), (1600.0, 216.0, "lower"), (500.0, 196.0, "upper")]
 MASSES = (0.01, 0.1, 1.0, 10.0)
@@ -55,11 +55,9 @@ class NoALEProblem(ChannelProblem):
     """The channel with the mesh-velocity (ALE) block left out of B (a study variant only)."""
 
     def mass(self, u, p):
-        m = self.model
-        states, *_ = m._fluid_states(u, None)
-        _, Muw = fl.mass_matrices(states["moving"])
-        ale = m.scatter.matrix(m.scatter.data({"uD": Muw.reshape(-1, 12, 12)}))
-        return m.mass(u, self.par(p)) - ale
+        m, blocks = self.model, Blocks()
+        m.effects["ale"].mass(Evaluation(m, u, None, self.par(p)), blocks)     # its B part alone
+        return m.mass(u, self.par(p)) - m.scatter.matrix(m.scatter.data(blocks))
 
 
 def extend(model, U):

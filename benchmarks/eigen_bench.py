@@ -21,11 +21,11 @@ import time
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path[:0] = [ROOT, os.path.join(ROOT, "tests")]
+sys.path.insert(0, ROOT)
 
 from solvers.eigen import eigs_near                     # noqa: E402
 from solvers.linear import factorize                    # noqa: E402
-from test_eigen_pencils import oseen_beam_pencil        # noqa: E402
+from solvers.pencils import oseen_beam_pencil        # noqa: E402
 
 
 def timed(fn):

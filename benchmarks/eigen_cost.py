@@ -141,12 +141,12 @@ def measure(level, states, strategies, state_dir):
     from bifurc.channel import Channel
     from bifurc.problem import ChannelProblem
     from solvers import linear
-    from solvers.steady import solve_steady
+    from channel.steady import solve_steady
     ch = Channel(level)
     rows = []
     for cl, re in states:
         U, par = state(ch, cl, re, state_dir)
-        J = ch.model.jacobian(U, par).tocsr()
+        J = ch.model.jacobian(U, None, par).tocsr()
         B = ch.model.mass(U, par).tocsr()
         lu = lu_options(J, B, level)
         # warm: the complex pattern of the shifted pencil analysed once, as along a branch

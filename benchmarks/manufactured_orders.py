@@ -1,4 +1,4 @@
-"""Order tables of the manufactured-solution study (tests/manufactured.py, MODEL.md).
+"""Order tables of the manufactured-solution study (channel/manufactured.py, MODEL.md).
 
 Channel Lu = L = Ld = 1, uniform refinements of the production mesh topology (spacing 1/n),
 Re 20, c_lambda 20, c_kappa 0.2, T 0.5, p_e 1; the exact solution moves the wall vertically
@@ -15,7 +15,7 @@ Parts:
   Richardson extrapolation of dt and dt/2 (4 U_{dt/2} - U_dt) / 3, spatial orders per law;
 - time: fixed mesh (n = 8), dt halved from 0.05, errors at T = 0.5 against the exact
   solution, against a run at dt_min / 4, and between successive runs, with orders, per law;
-- beam: the beam alone (solvers/beam.py, the exact fluid traction as its load, no fluid
+- beam: the beam alone (channel/beam.py, the exact fluid traction as its load, no fluid
   discretisation): nodal value and slope errors per n, for c_kappa 0.02, 0.2, 2 and a
   tiny-amplitude (linear) case, to locate the beam's order.
 """
@@ -27,11 +27,12 @@ import time
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path[:0] = [ROOT, os.path.join(ROOT, "tests")]
+sys.path.insert(0, ROOT)
 
-import manufactured as mf                                       # noqa: E402
-from solvers.mesh import channel_mesh                           # noqa: E402
-from solvers.model import FluidBeamModel, ModelParameters       # noqa: E402
+from channel import manufactured as mf                                       # noqa: E402
+from channel.mesh import channel_mesh                           # noqa: E402
+from channel.model import FluidBeamModel       # noqa: E402
+from channel.parameters import ModelParameters                  # noqa: E402
 from solvers.newton import newton                               # noqa: E402
 from solvers.timestep import integrate                          # noqa: E402
 
@@ -46,7 +47,7 @@ def parameters(law, outlet):
 
 def steady_solution(model, par, sol, t=0.0):
     S = mf.Forcing(model, par, sol)(t)
-    return newton(lambda x: model.residual(x, par) - S, lambda x: model.jacobian(x, par),
+    return newton(lambda x: model.residual(x, None, par) - S, lambda x: model.jacobian(x, None, par),
                   mf.exact_state(model, sol, t), tol=1e-11, blocks=model.row_blocks).x
 
 

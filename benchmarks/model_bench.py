@@ -39,30 +39,30 @@ def measure(level):
     U = ch.steady(par).U
     U = U + 1e-6 * np.random.default_rng(0).standard_normal(U.size)   # not exactly converged
     linear._PATTERNS.clear()
-    J = model.jacobian(U, par)
+    J = model.jacobian(U, None, par)
     t = time.perf_counter()
     lu = linear.factorize(J)
     t_lu_full = time.perf_counter() - t
     t_lu, lu = best_of(lambda: linear.factorize(J))
-    R = model.residual(U, par)
+    R = model.residual(U, None, par)
     t_solve, _ = best_of(lambda: lu.solve(R))
 
     def assemble_jacobian():
         model._state_cache = None                     # a new state: nothing cached
-        return model.jacobian(U, par)
+        return model.jacobian(U, None, par)
 
     def assemble_residual():
         model._state_cache = None
-        return model.residual(U, par)
+        return model.residual(U, None, par)
 
     t_jac, _ = best_of(assemble_jacobian)
     t_res, _ = best_of(assemble_residual)
 
     def newton_iteration():
         model._state_cache = None
-        R = model.residual(U, par)
-        dx = linear.factorize(model.jacobian(U, par)).solve(R)
-        return model.residual(U - dx, par)             # the line search's first trial
+        R = model.residual(U, None, par)
+        dx = linear.factorize(model.jacobian(U, None, par)).solve(R)
+        return model.residual(U - dx, None, par)             # the line search's first trial
 
     t_newton, _ = best_of(newton_iteration)
     return {"level": level, "dofs": int(model.n), "nnz": int(J.nnz), "triangles": int(ch.cmesh.n_triangles),

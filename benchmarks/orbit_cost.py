@@ -101,7 +101,10 @@ def main(path, index=None, periods=3):
                            "cycles": [{k: c[k] for k in ("period", "amplitude", "mean")} for c in cyc],
                            "cycles_about_steady_p_mid": len(cyc_steady_ref), "steady_p_mid": p_s,
                            "orbit_p_mid_mean": row["p_mid_mean"]},
-           "agreement": None, "to_reach_cycle": None}
+           "agreement": None, "to_reach_cycle": None,
+           "basis": f"orbit: measured (its own counts in the orbit file); integration: measured over "
+                    f"{periods} periods from the orbit's U0, cost to reach the cycle = that per-period "
+                    f"cost x the Stuart-Landau estimate of the periods (not a saturation run)"}
     if cyc:
         last = cyc[-1]
         out["agreement"] = {"period": last["period"], "period_rel": last["period"] / T - 1,

@@ -15,11 +15,10 @@ import json
 import os
 import sys
 
-sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests"))
-sys.path.insert(0, os.path.dirname(__file__))
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 from bifurc.channel import Channel  # noqa: E402
-from parallel_outflow import parallel_outflow_folds  # noqa: E402
+from bifurc.parallel_outflow import parallel_outflow_folds  # noqa: E402
 
 if __name__ == "__main__":
     for scale in [float(a) for a in sys.argv[1:]] or [1.0]:

@@ -319,7 +319,7 @@ def channel(level):
     ch = Channel(level)
     par = make_parameters(re=190.0, c_lambda=1600.0)
     start = ch.steady(par)
-    J = ch.model.jacobian(start.U, start.par)
+    J = ch.model.jacobian(start.U, None, start.par)
     linear.factorize(J)
     t = time.perf_counter()
     for _ in range(3):

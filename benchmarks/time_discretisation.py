@@ -108,18 +108,18 @@ class LaggedGeometryDAE(ChannelDAE):
         super().__init__(channel, par)
         self.geometry, self.dof = U0.copy(), observe_dof
 
-    def residual(self, U, Udot):
-        return self.model.residual(U, self.par, Udot, geometry=self.geometry)
+    def residual(self, U, Udot, p=None):
+        return self.model.residual(U, Udot, self.par, geometry=self.geometry)
 
-    def jacobian(self, U, Udot):
-        return self.model.jacobian(U, self.par, Udot, geometry=self.geometry)
+    def jacobian(self, U, Udot, p=None):
+        return self.model.jacobian(U, Udot, self.par, geometry=self.geometry)
 
-    def mass(self, U):
+    def mass(self, U, p=None):
         return self.model.mass(U, self.par, geometry=self.geometry)
 
-    def iteration_matrix(self, U, Udot, c):
+    def iteration_matrix(self, U, Udot, p, c):
         m, g = self.model, self.geometry
-        return m.scatter.matrix(m.jacobian_data(U, self.par, Udot, g) + c * m.mass_data(U, self.par, g))
+        return m.scatter.matrix(m.jacobian_data(U, Udot, self.par, g) + c * m.mass_data(U, self.par, g))
 
     def observe(self, t, U, Udot):
         # called by the integrator once per accepted step (and at t0): the next step's domain
@@ -157,7 +157,7 @@ def run_case(level, c_lambda, re, branch, schemes, dts, log, save):
     U_s, label, _ = steady_at(ch, par, branch)
     if label != branch:
         raise RuntimeError(f"reached the {label} branch, not {branch}")
-    from solvers.steady import solve_steady
+    from channel.steady import solve_steady
     U_s = solve_steady(ch.model, par, U_s, tol=1e-12).x
     mu, v, _ = wall_mode(ch, par, U_s)
     dof = midpoint_dof(ch.model)

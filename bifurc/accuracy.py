@@ -2,7 +2,7 @@
 it costs, and its Richardson-extrapolated limit (issue 13).
 
 Spatial rungs are the systematic refinement family coarse*r (every mesh count of the coarse
-level times r, the same grading: solvers/mesh.py), h = mesh_h(r) (1/r up to the rounding of
+level times r, the same grading: channel/mesh.py), h = mesh_h(r) (1/r up to the rounding of
 the counts to even numbers); temporal rungs are N BDF2 steps
 per period on the first rung's mesh, h = 1/N.  The quantities (new law, parallel outlet,
 p_e = 1.95; all dimensionless, MODEL.md):
@@ -10,7 +10,7 @@ p_e = 1.95; all dimensionless, MODEL.md):
 - fold_upper, fold_lower: the two limit points in Re of c_lambda = 1600 (a trace Re 201 ->
   202.8, ds 0.3, through both: benchmarks/fold_convergence.py);
 - p0: p_upstream, the pressure at the inlet's upper corner vertex (x = -Lu, y = 1;
-  solvers/observables.py) of the steady state at c_lambda = 1600, Re = 100 (one branch there);
+  channel/observables.py) of the steady state at c_lambda = 1600, Re = 100 (one branch there);
 - hopf_re, hopf_omega: the c_lambda = 100 lower-branch Hopf point found on coarse at
   Re 429.832601, omega 0.914448, followed up the ladder: on each rung the steady state at
   the previous rung's Re_H, the eigenpair nearest i omega_prev (one shift-invert target),
@@ -139,7 +139,7 @@ class Meter:
 
 def lu_seconds(channel, U, par):
     """One numeric factorisation of the Jacobian at (U, par), its pattern analysed before."""
-    J = channel.model.jacobian(U, par)
+    J = channel.model.jacobian(U, None, par)
     linear.factorize(J)
     t0 = time.perf_counter()
     linear.factorize(J)
@@ -149,7 +149,7 @@ def lu_seconds(channel, U, par):
 def mesh_h(scale):
     """h of coarse*scale relative to coarse: sqrt(triangles of coarse / triangles), = 1/scale
     when every count scales exactly (integer scales; 1.5 rounds 45 -> 44 and 81 -> 80 columns)."""
-    from solvers.mesh import channel_mesh
+    from channel.mesh import channel_mesh
     return float(np.sqrt(channel_mesh("coarse").n_triangles / channel_mesh("coarse", scale=scale).n_triangles))
 
 

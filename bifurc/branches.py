@@ -156,6 +156,9 @@ def branch_summary(branch: Branch):
     specials = []
     crossings = [sp for sp in branch.special_points if sp.name == "eigen_fold"]
     for sp in branch.special_points:
+        if sp.name == "crossing_not_located":    # detected, its location failed: the bracket
+            specials.append({"kind": "crossing_not_located", param: sp.param, **fixed, **sp.data})
+            continue
         if sp.kind not in ("fold", "hopf"):
             continue
         entry = {"kind": sp.kind, param: sp.param, **fixed,
@@ -201,7 +204,7 @@ def labelled_states(branch: Branch):
 def state_at(channel, branch: Branch, re, label, par):
     """Steady state on the named branch at Re: Newton at fixed Re from the linear
     interpolation between the two stored points of that branch that bracket Re."""
-    from solvers.steady import solve_steady
+    from channel.steady import solve_steady
     if label not in BRANCH_NAMES:
         raise ParameterError(f"branch must be one of {', '.join(BRANCH_NAMES)} (got {label!r})")
     seq = [r for r in labelled_states(branch) if r[3] == label]

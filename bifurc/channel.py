@@ -15,11 +15,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from solvers import linear
-from solvers.mesh import channel_mesh
-from solvers.model import FluidBeamModel, ModelParameters
-from solvers.observables import Observer
+from channel.mesh import channel_mesh
+from channel.model import FluidBeamModel
+from channel.parameters import ModelParameters
+from channel.observables import Observer
 from solvers.newton import NewtonError
-from solvers.steady import solve_steady
+from channel.steady import solve_steady
 
 from .params import GEOMETRY, check_level
 
@@ -39,17 +40,21 @@ class SteadyState:
 class Channel:
     """The channel on one named mesh level (coarse, medium, fine)."""
 
-    def __init__(self, level="coarse", scale=1.0, counts=None, wall_inertia=False):
-        """wall_inertia=True: wall-velocity unknowns for a wall mass > 0 (solvers/model.py)."""
+    def __init__(self, level="coarse", scale=1.0, counts=None, wall_inertia=False, beam="elastic",
+                 convection=True):
+        """The effects of the model (channel/model.py): wall_inertia=True adds the wall-velocity
+        unknowns for a wall mass > 0; beam="rigid" leaves out the beam, its spine map and every
+        wall effect; convection=False gives Stokes flow."""
         self.cmesh = channel_mesh(check_level(level), **GEOMETRY, scale=scale, counts=counts)
         self.level = self.cmesh.level
-        self.model = FluidBeamModel(self.cmesh, wall_inertia=wall_inertia)
+        self.model = FluidBeamModel(self.cmesh, wall_inertia=wall_inertia, beam=beam, convection=convection)
         self.observer = Observer(self.model)
 
     def mesh_info(self):
         cm = self.cmesh
         return {"level": self.level, "triangles": cm.n_triangles,
-                "nodes": int(cm.mesh.p.shape[1]), "beam_elements": cm.n_beam_elements,
+                "nodes": int(cm.mesh.p.shape[1]), "beam_elements": cm.n_beam_elements if self.model.elastic else 0,
+                "effects": list(self.model.effects),
                 "dofs": int(self.model.n), "velocity_nodes": int(self.model.nV),
                 "pressure_nodes": int(self.model.nP),
                 "smallest_element": cm.smallest_element_size()}
@@ -81,7 +86,12 @@ class Channel:
                 if log:
                     log("Newton from the given guess failed; taking the path from low Re")
                 guess = None
-        if guess is None:
+        if guess is None and not self.model.elastic:
+            # a rigid channel has one steady state per Re, and Poiseuille flow is it (exactly so
+            # with the parallel outlet): Newton from there, no path needed
+            guess, label = self.model.poiseuille_state(par.re), "rigid"
+            U = solve_steady(self.model, par, guess, tol=tol).x
+        elif guess is None:
             U, label, info = steady_at(self, par, branch, log=log)
         # polish to 1e-3 tol (row-scaled, so reachable for stiff rows): the legs before stop
         # at tol with chord iterations, and users compare states to round-off

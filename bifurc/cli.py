@@ -141,6 +141,8 @@ def build_parser():
     add_orbit_command(sub)
     from .accuracy import add_accuracy_command
     add_accuracy_command(sub)
+    from .scenes import add_scene_commands      # run SCENE.toml, paper
+    add_scene_commands(sub)
 
     p = sub.add_parser("demo", help="the built-in default job: steady states on the coarse mesh "
                        "at c_lambda = 1600, a figure and a JSON summary")
@@ -177,6 +179,7 @@ def _warning_line(message, category, filename, lineno, file=None, line=None):
 
 
 def main(argv=None):
+    os.environ.setdefault("MPLBACKEND", "Agg")     # the commands write figure files only
     parser = build_parser()
     argv = sys.argv[1:] if argv is None else [os.fspath(a) for a in argv]
     args = parser.parse_args(argv)

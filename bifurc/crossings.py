@@ -86,6 +86,8 @@ class CrossingMonitor:
             found = False
             for mu_a, mu_b in matched_crossings(self.previous[2], sp):
                 special = self._locate(branch, self.previous, (u, p, sp), mu_a, mu_b)
+                if special is None and not self._is_fold_eigenvalue(branch, mu_a, mu_b):
+                    special = self._not_located(branch, self.previous[1], p, mu_a, mu_b)
                 if special is not None:
                     branch.special_points.append(special)
                     found = True
@@ -112,10 +114,29 @@ class CrossingMonitor:
         k = int(np.argmin(np.abs(mu - mu_guess)))
         return mu[k], phi[:, k]
 
+    @staticmethod
+    def _is_fold_eigenvalue(branch, mu_a, mu_b):
+        real = abs(mu_a.imag) <= REAL_TOL and abs(mu_b.imag) <= REAL_TOL
+        return real and any(f.index == len(branch) - 2 for f in branch.folds)
+
+    def _not_located(self, branch, p_a, p_b, mu_a, mu_b):
+        """A crossing that was detected (its eigenvalue changed sign over the step) but not
+        located: kept as an event with its bracket, so that no change of the unstable count
+        goes unreported."""
+        real = abs(mu_a.imag) <= REAL_TOL and abs(mu_b.imag) <= REAL_TOL
+        data = {"bracket": [float(p_a), float(p_b)], "mu_a": [float(mu_a.real), float(mu_a.imag)],
+                "mu_b": [float(mu_b.real), float(mu_b.imag)], "converged": False,
+                "kind_expected": "branch_point" if real else "hopf",
+                "stability": "lost" if mu_b.real > 0 else "gained",
+                "method": "detected by the sign change of Re mu over the step; the location "
+                          "(Illinois regula falsi) did not converge"}
+        return SpecialPoint("event", "crossing_not_located", 0.5 * (p_a + p_b), len(branch) - 2, 0.5,
+                            {}, float("nan"), None, data)
+
     def _locate(self, branch, a, b, mu_a, mu_b):
         index = len(branch) - 2
         real = abs(mu_a.imag) <= REAL_TOL and abs(mu_b.imag) <= REAL_TOL
-        if real and any(f.index == index for f in branch.folds):
+        if self._is_fold_eigenvalue(branch, mu_a, mu_b):
             return None                               # the fold's eigenvalue (see notes)
         if a[1] == b[1]:
             self.failed += 1

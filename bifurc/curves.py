@@ -95,21 +95,21 @@ class ChannelTwoParameters:
         return self.base.replace(re=p[0], c_lambda=p[1])
 
     def residual(self, u, p):
-        return self.model.residual(u, self.par(p))
+        return self.model.residual(u, None, self.par(p))
 
     def jacobian(self, u, p):
-        return self.model.jacobian(u, self.par(p))
+        return self.model.jacobian(u, None, self.par(p))
 
     def dparam(self, u, p, i):
-        return self.model.dparam(u, self.par(p), self.names[i])
+        return self.model.dparam(u, None, self.par(p), self.names[i])
 
     def mass(self, u, p):
-        # with the parameters: wall damping and wall mass enter B (solvers/wall.py)
+        # with the parameters: wall damping and wall mass enter B (channel/effects/wall_damping.py, wall_inertia.py)
         return self.model.mass(u, self.par(p))
 
     def mass_derivative(self, u, p, v):
         par = self.par(p)
-        return self.model.jacobian(u, par, Udot=v) - self.model.jacobian(u, par)
+        return self.model.jacobian(u, v, par) - self.model.jacobian(u, None, par)
 
     def factorize(self, A):
         self.factorizations += 1

@@ -22,7 +22,7 @@ import time
 
 import numpy as np
 
-from solvers.observables import wall_shape
+from channel.observables import wall_shape
 from solvers.timestep import integrate
 
 from .params import ParameterError, check_positive
@@ -31,25 +31,26 @@ WALL_SAMPLES = 41
 
 
 class ChannelDAE:
-    """The model at fixed parameters, as the integrator's `dae`."""
+    """The model at parameters `par` (those passed by the integrator when it passes any),
+    as the integrator's `dae`, with the observables recorded along a run."""
 
     def __init__(self, channel, par, l_samples=None):
         self.channel, self.model, self.par = channel, channel.model, par
         L = channel.cmesh.L
         self.l_samples = np.linspace(0, L, WALL_SAMPLES) if l_samples is None else l_samples
 
-    def residual(self, U, Udot):
-        return self.model.residual(U, self.par, Udot)
+    def residual(self, U, Udot, p=None):
+        return self.model.residual(U, Udot, p or self.par)
 
-    def jacobian(self, U, Udot):
-        return self.model.jacobian(U, self.par, Udot)
+    def jacobian(self, U, Udot, p=None):
+        return self.model.jacobian(U, Udot, p or self.par)
 
-    def mass(self, U):
-        return self.model.mass(U, self.par)
+    def mass(self, U, p=None):
+        return self.model.mass(U, p or self.par)
 
-    def iteration_matrix(self, U, Udot, c):
-        m = self.model        # J and B share one pattern: J + c B without a sparse sum
-        return m.scatter.matrix(m.jacobian_data(U, self.par, Udot) + c * m.mass_data(U, self.par))
+    def iteration_matrix(self, U, Udot, p, c):
+        m, p = self.model, p or self.par    # J and B share one pattern: J + c B without a sparse sum
+        return m.scatter.matrix(m.jacobian_data(U, Udot, p) + c * m.mass_data(U, p))
 
     def wall(self, U):
         _, _, q = self.model.split(U)
@@ -158,7 +159,7 @@ START_AMPLITUDE = 1e-3      # largest wall displacement of the `hopf` start's pe
 
 def start_state(channel, par, branch, start, amplitude=START_AMPLITUDE, band=(1.5, 3), log=None):
     """(U_start, U_steady): the steady state on the branch and the perturbed start."""
-    from solvers.steady import solve_steady
+    from channel.steady import solve_steady
     from .branches import steady_on_branch
     if start not in ("hopf", "perturb"):
         raise ParameterError(f"start must be hopf or perturb (got {start!r})")

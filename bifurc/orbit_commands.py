@@ -2,7 +2,7 @@
 
     bifurc orbit --re RE --c-lambda CL [--branch lower] [--from-hopf] [--continue-to RE2] [--ds DS]
                  [--grow-to A] [--from-orbit FILE [--orbit-index K]] [--steps N] [--amplitude A]
-                 [--omega W] [--mesh L] [--out F] [--json F]
+                 [--omega W] [--multipliers K] [--multiplier-radius R] [--mesh L] [--out F] [--json F]
 
 The steady state at RE on the branch and its leading complex eigenpair (ARPACK, band
 --band; with --omega the pair nearest i W) give the start: with --from-hopf the cycle of amplitude A along the eigenvector is
@@ -48,6 +48,12 @@ def add_orbit_command(sub):
                    "(0-based; no Hopf start needed)")
     p.add_argument("--omega", type=float, help="start from the complex eigenvalue whose imaginary part "
                    "is nearest OMEGA (> 0; default: the one with the largest real part)")
+    p.add_argument("--multipliers", type=int, default=12, metavar="K", help="Floquet multipliers "
+                   "computed first (ARPACK, modulus descending; >= 2; default 12)")
+    p.add_argument("--multiplier-radius", type=float, default=0.5, metavar="R", help="then double "
+                   "their number (up to 48) until the smallest computed |mu| < R, so that every "
+                   "multiplier outside radius R, the trivial one included, is known and no crossing "
+                   "of the unit circle is hidden (0 < R < 1; 0: exactly K; default 0.5)")
     p.add_argument("--band", default="2,5", help="OMEGA_MAX,N eigenvalue targets (default 2,5)")
     p.add_argument("--out", metavar="FILE", help="orbit file (npz, kind orbit: per orbit the traces over "
                    "one period, wall samples, multipliers; `bifurc plot FILE`), rewritten after every orbit")
@@ -65,7 +71,8 @@ def _print_orbit(row):
     print(f"  {row['kind']}: Re = {row['p']:.6f}, T = {row['T']:.6f}, p_mid = {row['p_mid_mean']:.6f} "
           f"+- {row['p_mid_amplitude']:.4e} (steady {row['steady_p_mid']:.6f}), |mu_1 - 1| = "
           f"{row['trivial_error']:.1e}, {'stable' if row['stable'] else 'unstable'}", flush=True)
-    print(f"    multipliers: {_mu_text(row)}")
+    print(f"    multipliers ({row['n_multipliers']} computed, smallest |mu| "
+          f"{row['smallest_multiplier_abs']:.3f}): {_mu_text(row)}")
     print(f"    energy averages P {e['average']['P']:.6f} F {e['average']['F']:.6f} D {e['average']['D']:.6f}; "
           f"excess P {e['excess']['P']:+.4e} F {e['excess']['F']:+.4e} D {e['excess']['D']:+.4e}; "
           f"balance of averages {e['average_balance']:+.1e}")
@@ -93,11 +100,16 @@ def _special_row(d):
     from solvers.orbit_family import crossing_value
     mu = d.get("multipliers")
     row = {k: v for k, v in d.items() if k not in ("orbit", "multipliers")}
-    row["multipliers"] = [[float(z.real), float(z.imag)] for z in (mu if mu is not None else [])[:6]]
+    row["multipliers"] = [[float(z.real), float(z.imag)] for z in (mu if mu is not None else [])]
     row["refined"] = d.get("orbit") is not None
     row["test_function"] = (crossing_value(np.asarray(mu), d["kind"])
                             if mu is not None and d["kind"] in ("period_doubling", "neimark_sacker") else None)
     return row
+
+
+def _multiplier_options(args):
+    """solve_orbit's multiplier options from --multipliers and --multiplier-radius."""
+    return dict(n_multipliers=args.multipliers, multiplier_radius=args.multiplier_radius or None)
 
 
 def _orbit_from_file(args, problem, progress):
@@ -116,7 +128,7 @@ def _orbit_from_file(args, problem, progress):
                              f"{problem.model.n}: another --mesh")
     print(f"  from {args.from_orbit}, orbit {k}: Re = {ps[k]:.6f}, T = {Ts[k]:.6f}")
     return channel_orbit(problem, U0s[k], float(Ts[k]), float(ps[k]), N=args.steps, tol=args.tol,
-                         callback=progress)
+                         callback=progress, **_multiplier_options(args))
 
 
 def run_orbit(args):
@@ -136,6 +148,10 @@ def run_orbit(args):
         raise ParameterError(f"amplitude must be > 0 (got {args.amplitude})")
     if args.continue_to is not None and not args.continue_to > 0:
         raise ParameterError(f"continue-to must be > 0 (got {args.continue_to})")
+    if args.multipliers < 2:
+        raise ParameterError(f"multipliers must be >= 2 (got {args.multipliers})")
+    if not 0 <= args.multiplier_radius < 1:
+        raise ParameterError(f"multiplier-radius must be in [0, 1) (got {args.multiplier_radius})")
     if not args.ds > 0:
         raise ParameterError(f"ds must be > 0 (got {args.ds})")
     if args.grow_to is not None and not args.grow_to > args.amplitude:
@@ -158,7 +174,9 @@ def run_orbit(args):
           f"{2 * np.pi / lam.imag:.5f}); one LU of the step matrix {lu['lu_seconds']:.2f} s, one solve "
           f"{lu['solve_seconds']:.3f} s")
     out = {"params": ch.params_info(par), "mesh": ch.mesh_info(), "branch": label,
-           "eigenvalue": [float(lam.real), float(lam.imag)], "steps": args.steps, "lu": lu, "orbits": []}
+           "eigenvalue": [float(lam.real), float(lam.imag)], "steps": args.steps, "lu": lu,
+           "multiplier_options": {"initial": args.multipliers, "radius": args.multiplier_radius or None,
+                                  "max": 48}, "orbits": []}
     rows, series, U0s, walls, steady = out["orbits"], [], [], [], [U]
 
     def record(traj, multipliers, kind, cost):
@@ -179,6 +197,7 @@ def run_orbit(args):
     def progress(info):
         print(f"  Newton {info['iteration']}: max|Phi - U0| = {info['residual']:.3e}, T = {info['T']:.6f}, "
               f"Re = {info['p']:.6g}, {info['gmres']} GMRES iterations so far", file=sys.stderr, flush=True)
+    mopts = _multiplier_options(args)
     t0 = time.perf_counter()
     points, orbit = None, None
     if args.from_orbit and args.orbit_index is not None:
@@ -200,7 +219,7 @@ def run_orbit(args):
     elif args.from_hopf:
         start, _, seconds = channel_cycle_from_hopf(problem, U, par.re, sp, N=args.steps,
                                                     amplitude=args.amplitude, tol=args.tol, omega=args.omega,
-                                                    callback=progress)
+                                                    callback=progress, **mopts)
         orbit = start.orbit
         out["hopf_start"] = {"amplitudes": list(start.amplitudes), "re": list(start.parameters),
                              "law": start.law, "re_hopf_estimate": start.hopf_estimate,
@@ -213,7 +232,7 @@ def run_orbit(args):
         points = list(zip(start.amplitudes[::-1], start.parameters[::-1]))
     else:
         orbit = channel_orbit(problem, U + args.amplitude * hopf.phi.real, 2 * np.pi / hopf.omega,
-                              par.re, N=args.steps, tol=args.tol, callback=progress)
+                              par.re, N=args.steps, tol=args.tol, callback=progress, **mopts)
     if not args.from_orbit or args.orbit_index is not None:
         # the first orbit's own counts (the A/2 orbit of a Hopf start is not included)
         record(orbit.trajectory, orbit.multipliers, "hopf_start" if args.from_hopf and not args.from_orbit
@@ -224,7 +243,7 @@ def run_orbit(args):
             raise ParameterError("grow-to needs --from-hopf or --from-orbit")
         t1 = time.perf_counter()
         for A, orbit in grow_from_hopf(problem, hopf, orbit.U0, orbit.T, points, args.grow_to,
-                                       args.steps, tol=args.tol, callback=progress):
+                                       args.steps, tol=args.tol, callback=progress, **mopts):
             record(orbit.trajectory, orbit.multipliers, f"amplitude {A:g}",
                    orbit_cost(orbit.stats, time.perf_counter() - t1))
             t1 = time.perf_counter()
@@ -254,7 +273,7 @@ def run_orbit(args):
             if args.json:
                 write_json(args.json, out)
         family = channel_family(problem, orbit, args.continue_to, ds=args.ds, tol=args.tol, callback=point,
-                                on_special=special)
+                                on_special=special, **mopts)
         out["family"] = {"stop_reason": family.stop_reason, "stats": family.stats,
                          "postprocessing": orbit_cost(post), "special": found}
         print(f"  family: {len(family.points)} orbits, stop: {family.stop_reason}, special points: "

@@ -12,7 +12,7 @@ import numpy as np
 from solvers import linear
 from solvers.orbit_family import HopfPoint, continue_orbits, cycle_from_hopf, normalised_eigenvector
 from solvers.orbits import solve_orbit
-from solvers.steady import solve_steady
+from channel.steady import solve_steady
 
 from .cycles import WALL_SAMPLES, ChannelDAE, period_average
 from .problem import PARAMETERS
@@ -37,16 +37,16 @@ class ChannelOrbitProblem:
         return self.base.replace(**{self.name: float(p)})
 
     def residual(self, u, udot, p):
-        return self.model.residual(u, self.par(p), udot)
+        return self.model.residual(u, udot, self.par(p))
 
     def jacobian(self, u, udot, p):
-        return self.model.jacobian(u, self.par(p), udot)
+        return self.model.jacobian(u, udot, self.par(p))
 
     def mass(self, u, p):
         return self.model.mass(u, self.par(p))
 
     def parameter_derivative(self, u, udot, p):
-        return self.model.dparam(u, self.par(p), self.name, udot)
+        return self.model.dparam(u, udot, self.par(p), self.name)
 
     def factorize(self, A):
         # SuperLU: a period map keeps N + 2 factorisations alive at once; PARDISO holds at most
@@ -58,8 +58,8 @@ class ChannelOrbitProblem:
 def hopf_point_from_spectrum(U, p, sp, omega=None):
     """HopfPoint from a steady state near a Hopf point and its Spectrum (bifurc.stability):
     the complex eigenvalue (Im > 0) with the largest real part, or with omega (> 0) the one
-    whose imaginary part is nearest omega, and its eigenvector.  The state need not be
-    exactly at the Hopf point: cycle_from_hopf solves for p."""
+    whose imaginary part is nearest omega (within 10 %, else ValueError), and its eigenvector.
+    The state need not be exactly at the Hopf point: cycle_from_hopf solves for p."""
     pairs = np.where(sp.eigenvalues.imag > 1e-8 * (1 + np.abs(sp.eigenvalues)))[0]
     if pairs.size == 0:
         raise ValueError("the spectrum has no complex eigenvalue: no Hopf point near this state")
@@ -68,6 +68,11 @@ def hopf_point_from_spectrum(U, p, sp, omega=None):
     lam = sp.eigenvalues[pairs]
     k = pairs[np.argmax(lam.real) if omega is None else np.argmin(np.abs(lam.imag - omega))]
     lam = sp.eigenvalues[k]
+    if omega is not None and abs(lam.imag - omega) > 0.1 * omega:
+        # e.g. --omega 3.4 on medium with the default band (targets up to 2): the nearest
+        # computed pair was 2.399i, a different mode, and the start went on silently
+        raise ValueError(f"no computed eigenvalue near i omega = {omega}i (nearest {lam:.4f}): "
+                         f"widen the band (--band) to reach it")
     return HopfPoint(u=np.asarray(U, dtype=float), p=float(p), omega=float(lam.imag),
                      phi=np.asarray(sp.eigenvectors[:, k])), lam
 
@@ -177,10 +182,12 @@ def orbit_energy(channel, par, series, T, U_steady):
             "imbalance_consistent_max": float(np.max(np.abs(series["imbalance_consistent"])))}
 
 
-def describe_orbit(channel, par, trajectory, multipliers, U_steady, n_multipliers=6):
+def describe_orbit(channel, par, trajectory, multipliers, U_steady, n_multipliers=None):
     """One row of the orbit table: Re (or the orbit parameter), T, p_mid mean and amplitude
     ((max - min)/2 over the states, as `bifurc cycle`), leading multipliers (modulus
-    descending), trivial-multiplier error, stability, energy (orbit_energy); and the series."""
+    descending; the first n_multipliers, default all computed), their number and smallest
+    modulus (all with a larger modulus are known), trivial-multiplier error, stability,
+    energy (orbit_energy); and the series."""
     s = orbit_series(channel, par, trajectory)
     mu = np.asarray(multipliers if multipliers is not None else [])
     i1 = int(np.argmin(np.abs(mu - 1))) if mu.size else None
@@ -192,6 +199,7 @@ def describe_orbit(channel, par, trajectory, multipliers, U_steady, n_multiplier
            "steady_p_mid": float(channel.observables(U_steady)["p_mid"]),
            "multipliers": [{"real": float(z.real), "imag": float(z.imag), "abs": float(abs(z))}
                            for z in mu[:n_multipliers]],
+           "n_multipliers": int(mu.size), "smallest_multiplier_abs": float(np.min(np.abs(mu))) if mu.size else None,
            "trivial_error": None if i1 is None else float(abs(mu[i1] - 1)),
            "stable": None if i1 is None else bool(np.all(np.abs(rest) < 1)),
            "energy": orbit_energy(channel, par, s, trajectory.T, U_steady)}

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import math
 
-from solvers.mesh import LEVELS
-from solvers.model import LAWS, OUTLETS, ModelParameters
+from channel.mesh import LEVELS
+from channel.parameters import LAWS, OUTLETS, ModelParameters
 
 GEOMETRY = {"Lu": 5.0, "L": 5.0, "Ld": 30.0}
 

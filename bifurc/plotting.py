@@ -1,13 +1,11 @@
-"""Figures (matplotlib, no screen needed)."""
+"""Figures (matplotlib).  No backend is forced here: the command line selects Agg (files
+only, bifurc.cli.main), a notebook keeps its inline backend."""
 from __future__ import annotations
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from solvers.observables import wall_shape  # noqa: E402
+from channel.observables import wall_shape  # noqa: E402
 
 
 def wall_of(ch, U):

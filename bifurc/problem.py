@@ -43,7 +43,7 @@ class ChannelProblem:
         on: the same zero set, but a max-norm tolerance tol becomes reachable for rows with
         huge coefficients (the beam rows at c_lambda = 1e12; solvers.newton.ROW_FLOOR)."""
         from solvers.newton import ROW_FLOOR
-        J = self.model.jacobian(u, self.par(p))
+        J = self.model.jacobian(u, None, self.par(p))
         s = np.maximum(1.0, ROW_FLOOR / tol * np.asarray(abs(J).sum(axis=1)).ravel())
         self.row_scale = None if np.all(s == 1.0) else s
         return self
@@ -56,13 +56,13 @@ class ChannelProblem:
         return x / self.row_scale
 
     def residual(self, u, p):
-        return self._scaled(self.model.residual(u, self.par(p)))
+        return self._scaled(self.model.residual(u, None, self.par(p)))
 
     def jacobian(self, u, p):
-        return self._scaled(self.model.jacobian(u, self.par(p)))
+        return self._scaled(self.model.jacobian(u, None, self.par(p)))
 
     def dparam(self, u, p):
-        return self._scaled(self.model.dparam(u, self.par(p), self.name))
+        return self._scaled(self.model.dparam(u, None, self.par(p), self.name))
 
     def second_derivative(self, u, p, du, dp):
         """(d/de J, d/de R_p) along (du, dp), exact by complex step."""
@@ -70,9 +70,9 @@ class ChannelProblem:
         uc = u + 1j * h * np.asarray(du, dtype=float)
         pc = p + 1j * h * float(dp)
         par = self.par(pc)
-        dJ = self.model.jacobian(uc, par)
+        dJ = self.model.jacobian(uc, None, par)
         dJ = dJ.imag / h if dJ.dtype.kind == "c" else dJ * 0.0
-        dRp = self.model.dparam(uc, par, self.name)
+        dRp = self.model.dparam(uc, None, par, self.name)
         dRp = dRp.imag / h if np.iscomplexobj(dRp) else dRp * 0.0
         return self._scaled(dJ.tocsr()), self._scaled(dRp)
 

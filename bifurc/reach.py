@@ -3,7 +3,7 @@ continuation, through any limit points on the way, to the requested branch at th
 
 At low Re the steady state is unique (the wall is inflated and taut), so a trace in Re from
 there meets the branches in a fixed order: upper, then (after a limit point) intermediate,
-then (after a second one) lower.  (A soft wall starts at solvers.steady.FLAT_RE instead,
+then (after a second one) lower.  (A soft wall starts at channel.steady.FLAT_RE instead,
 still below the limit points; a target below that is reached downwards in Re.)  Every crossing of Re = target on the trace is located and
 named by the number of limit points passed before it.  With branch=None the first crossing
 is taken (the upper branch where it exists, else the branch that exists there); with a named
@@ -14,7 +14,7 @@ it, no limit point exists up to the search bound).
 from __future__ import annotations
 
 from continuation import ContinuationParameters, Event, continuation
-from solvers.steady import START_RE, low_re_start, solve_steady
+from channel.steady import START_RE, low_re_start, solve_steady
 
 from .branches import BRANCH_NAMES
 from .params import ParameterError
@@ -133,7 +133,7 @@ def steady_at(channel, par, branch=None, log=None, ds=0.5):
     U, re, steps = _natural_leg(problem, start.x, re0, target, log)
     info["natural_steps"] += steps
     if target < re0 and abs(re - target) > 1e-8 * target:
-        # the soft-wall start (solvers.steady.FLAT_RE): below it the wall inflates as Re falls
+        # the soft-wall start (channel.steady.FLAT_RE): below it the wall inflates as Re falls
         raise ParameterError(f"no steady state reached at Re = {target:g}: the trace down in Re "
                              f"from the start at Re = {re0:g} stopped at Re = {re:.6g} (the wall "
                              f"inflates as Re falls; c_lambda = {par.c_lambda:g})")

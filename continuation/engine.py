@@ -58,7 +58,8 @@ def continuation(problem, u0=None, p0=None, params: ContinuationParameters | Non
     problem: see continuation.problem. u0 (1-D array), p0: a guess of a point on the branch,
         corrected at fixed p0 first. params: ContinuationParameters (defaults if None).
     events: user Event objects (folds and bounds are added from params).
-    resume: path of a saved branch. An interrupted run continues from its last point with
+    resume: path of a saved branch. An interrupted run (stop_reason "interrupted: ...", or
+        still "running": the file of a hard-killed run) continues from its last point with
         its saved settings; with `params` given, any branch continues with those (e.g. more
         max_steps); a finished branch without new params is returned as it is. Pass the same
         events again; the run saves to the same file unless params.save_path says otherwise.
@@ -71,7 +72,7 @@ def continuation(problem, u0=None, p0=None, params: ContinuationParameters | Non
     if resume is not None:
         branch = Branch.load(resume)
         if params is None:
-            if not branch.stop_reason.startswith("interrupted"):
+            if not (branch.stop_reason.startswith("interrupted") or branch.stop_reason == "running"):
                 return branch     # it finished with these settings: nothing left to do
             params = ContinuationParameters.from_dict(branch.settings["parameters"])
         if params.save_path is None:

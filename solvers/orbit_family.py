@@ -16,7 +16,8 @@ points: fold of cycles (the tangent's p component changes sign), period doubling
 of real multipliers below -1 changes), Neimark-Sacker (the number of complex multipliers
 outside the unit circle changes), period growth (T above T_max, e.g. approach to a homoclinic
 orbit; fit_log_period fits T = -a log|p - p_c| + b).  locate_crossing refines a multiplier
-crossing by regula falsi on fixed-p orbits.
+crossing by regula falsi on fixed-p orbits.  Branch switching at a period doubling:
+cycle_from_period_doubling (the period-2 branch of Phi o Phi along the Floquet vector of -1).
 """
 from __future__ import annotations
 
@@ -26,10 +27,11 @@ import numpy as np
 import scipy.optimize as so
 import scipy.sparse.linalg as spla
 
-from .orbits import Orbit, OrbitError, Trajectory, solve_orbit
+from .orbits import Orbit, OrbitError, Trajectory, floquet_vector, solve_orbit
 
 __all__ = ["HopfPoint", "HopfStart", "cycle_from_hopf", "OrbitFamily", "continue_orbits",
-           "locate_crossing", "fit_log_period", "crossing_value", "normalised_eigenvector"]
+           "locate_crossing", "fit_log_period", "crossing_value", "normalised_eigenvector",
+           "DoublingStart", "cycle_from_period_doubling"]
 
 
 @dataclass
@@ -69,7 +71,9 @@ class HopfStart:
 
 def cycle_from_hopf(problem, hopf: HopfPoint, N, amplitude, **options) -> HopfStart:
     """Cycles at amplitudes A and A/2 from a Hopf point; options go to solve_orbit.
-    amplitude A: of the guess u_H + A Re(phi) (phi normalised to |phi| = 1, Re phi _|_ Im phi)."""
+    amplitude A: of the guess u_H + A Re(phi) (phi normalised to |phi| = 1, Re phi _|_ Im phi).
+    The A orbit's factorisations are released (Trajectory.release) before the A/2 orbit is
+    solved (memory: one period map's N + k factors at a time; continue_orbits recomputes them)."""
     if not amplitude > 0:
         raise ValueError(f"amplitude must be > 0, got {amplitude!r}")
     if not hopf.omega > 0:
@@ -83,6 +87,8 @@ def cycle_from_hopf(problem, hopf: HopfPoint, N, amplitude, **options) -> HopfSt
         U0 = u + A * phi.real if guess is None else u + (guess.U0 - u) / 2
         T = 2 * np.pi / hopf.omega if guess is None else guess.T
         p = hopf.p if guess is None else guess.p
+        if orbits:                 # only its U0, T, p are used from here: one map's factors at a time
+            orbits[0].trajectory.release()
         orbits.append(solve_orbit(problem, U0, T, p, N, phase=(u, -phi.imag),
                                   constraint=(e, 0.0, 0.0, A + e @ u), **options))
     (o1, o2), A = orbits, amplitude
@@ -94,6 +100,53 @@ def cycle_from_hopf(problem, hopf: HopfPoint, N, amplitude, **options) -> HopfSt
     radial = float(real[np.argmin(np.abs(real - 1))])
     return HopfStart(o1, (A, A / 2), (o1.p, o2.p), law, o1.p - law * A ** 2, radial,
                      "supercritical" if radial < 1 else "subcritical")
+
+
+@dataclass
+class DoublingStart:
+    orbit: Orbit                   # the period-2 cycle at amplitude A (repeats = 2, T ~ 2 T_PD)
+    amplitudes: tuple              # (A, A/2) along the Floquet vector
+    parameters: tuple              # p at those amplitudes
+    law: float                     # a in p - p_0 = a A^2
+    pd_estimate: float             # p_0: the doubled map's branch point
+    multiplier: float              # the PD orbit's multiplier nearest -1
+    floquet_vector: np.ndarray     # w (|w| = 1), M w = mu w
+
+
+def cycle_from_period_doubling(problem, orbit: Orbit, amplitude, **options) -> DoublingStart:
+    """Branch switching at a period doubling: the period-2 cycles of amplitudes A and A/2.
+    orbit: a cycle at (or near) the crossing (p a float; e.g. family.special[i]["orbit"]; its
+    factorisations may be released: one period map is recomputed).  w: the Floquet vector of
+    the multiplier nearest -1.  The doubled map Phi o Phi (repeats = 2: the same N-step map
+    twice, so the PD orbit is an exact fixed point and the pitchfork is not broken by the
+    start steps; continue the branch with repeats=2) is solved from U0 + A w, 2T with p free,
+    amplitude <U0' - U0, w> = A and phase <U0' - U0, Udot(0)> = 0 (the PD branch is a pitchfork of the doubled map, tangent w, so fixing the
+    amplitude and freeing p is the well-posed start, as at a Hopf point); A/2 gives the law
+    p - p_0 = a A^2 (a > 0: the doubled cycles lie on the side p > p_0).  options: solve_orbit."""
+    if not amplitude > 0:
+        raise ValueError(f"amplitude must be > 0, got {amplitude!r}")
+    keys = ("start_levels", "step_tol", "dense_limit", "factorize")
+    traj = Trajectory(problem, orbit.U0, orbit.T, orbit.p, orbit.N,
+                      **{k: v for k, v in options.items() if k in keys})
+    options = {**options, "repeats": 2}
+    mu, w = floquet_vector(traj, -1.0, k=options.get("n_multipliers", 6),
+                           dense_limit=options.get("multiplier_dense_limit", 60))
+    if not isinstance(mu, float) or mu > 0:
+        raise OrbitError(f"the multiplier nearest -1 is {mu}: not a period doubling")
+    u, v = np.asarray(orbit.U0, dtype=float), traj.udot_end.copy()
+    del traj
+    orbits = []
+    for A in (amplitude, amplitude / 2):
+        guess = orbits[-1] if orbits else None
+        if guess is not None:
+            guess.trajectory.release()
+        U0 = u + A * w if guess is None else u + (guess.U0 - u) / 2
+        orbits.append(solve_orbit(problem, U0, 2 * orbit.T if guess is None else guess.T,
+                                  orbit.p if guess is None else guess.p, orbit.N, phase=(u, v),
+                                  constraint=(w, 0.0, 0.0, A + w @ u), **options))
+    (o1, o2), A = orbits, amplitude
+    law = (o1.p - o2.p) / (A ** 2 - (A / 2) ** 2)
+    return DoublingStart(o1, (A, A / 2), (o1.p, o2.p), law, o1.p - law * A ** 2, mu, w)
 
 
 def _counts(mu, trivial_index):
@@ -122,6 +175,7 @@ class FamilyPoint:
     amplitude: float               # max over components of (max - min) over the orbit
     stable: bool
     s: float                       # arclength
+    complete: bool = None          # all multipliers outside the asked radius known (Orbit.multipliers_complete)
 
 
 @dataclass
@@ -164,6 +218,10 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
       after an easy step.  direction: +1/-1, the sign of dp of the first step.
     T_max: stop when the period exceeds it (period growth).  max_steps: accepted points.
     weight_U: w_U (default 1/n).  tol, gmres_rtol and options (N is orbit.N): as solve_orbit.
+    n_multipliers, and multiplier_radius r in options: every point's count grows until the
+    smallest computed |mu| < r (FamilyPoint.complete: all multipliers outside r, the trivial
+    one included, are known, so no crossing hides behind the computed ones); the next point
+    starts from the count the last one needed.  Without r exactly n_multipliers.
     keep_orbits: keep each converged Orbit (family.orbits) with its factorisations; otherwise
     the factorisations of every orbit (the start's included) are released once its tangent is
     known (Trajectory.release: states and derivatives stay).
@@ -186,7 +244,8 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
         orbit.trajectory.release()          # a map with dR/dp is computed instead (memory)
     traj = orbit.trajectory if orbit.trajectory.dRdp else Trajectory(
         problem, orbit.U0, orbit.T, orbit.p, N, with_parameter=True, stats=opts["stats"],
-        **{k: v for k, v in options.items() if k in ("start_levels", "step_tol", "dense_limit", "factorize")})
+        **{k: v for k, v in options.items() if k in ("start_levels", "step_tol", "dense_limit", "factorize",
+                                                     "repeats")})
     x = np.concatenate([orbit.U0, [orbit.T, orbit.p]])
     v = traj.udot_end / np.linalg.norm(traj.udot_end)
     first = np.zeros(n + 2)
@@ -197,10 +256,13 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
     del traj
     family, s = OrbitFamily(), 0.0
     cur = orbit if orbit.multipliers is not None else solve_orbit(problem, orbit.U0, orbit.T, orbit.p, N, **opts)
+    if opts.get("multiplier_radius"):
+        opts["n_multipliers"] = max(n_multipliers, min(cur.multipliers.size + 1, opts.get("max_multipliers", 48)))
 
     def add(o, tp):
         amp = float(np.max(np.ptp(o.states, axis=0)))
-        family.points.append(FamilyPoint(float(o.p), o.T, o.U0.copy(), o.multipliers, amp, o.stable(), s))
+        family.points.append(FamilyPoint(float(o.p), o.T, o.U0.copy(), o.multipliers, amp, o.stable(), s,
+                                         o.multipliers_complete()))
         family.orbits.append(o if keep_orbits else None)
         return (tp, _counts(o.multipliers, int(np.argmin(np.abs(o.multipliers - 1)))))
     last = add(cur, t[-1])
@@ -273,6 +335,8 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
         if callback:
             callback(family.points[-1])
         cur = new
+        if opts.get("multiplier_radius"):   # start the next count where this one ended (ARPACK restarts cost)
+            opts["n_multipliers"] = max(n_multipliers, min(new.multipliers.size + 1, opts.get("max_multipliers", 48)))
         x, t, v, last = x_new, t_new, new.trajectory.udot_end / np.linalg.norm(new.trajectory.udot_end), this
         if new.iterations <= 3:
             ds = min(1.5 * ds, ds_max)
@@ -293,13 +357,17 @@ def locate_crossing(problem, orbit_a: Orbit, orbit_b: Orbit, kind, crossing_tol=
                     **options):
     """Parameter where `kind`'s multiplier crosses the unit circle (crossing_value = 0), by
     Illinois regula falsi between two fixed-p orbits that bracket it, to |crossing_value| <=
-    crossing_tol; options go to solve_orbit.  Returns (p, orbit)."""
+    crossing_tol; options go to solve_orbit (with a multiplier_radius, the count starts at the
+    brackets').  Returns (p, orbit)."""
     if kind not in ("period_doubling", "neimark_sacker"):
         raise ValueError(f"kind must be 'period_doubling' or 'neimark_sacker', got {kind!r}")
     ga, gb = crossing_value(orbit_a.multipliers, kind), crossing_value(orbit_b.multipliers, kind)
     if ga is None or gb is None or ga * gb > 0:
         raise ValueError(f"the two orbits do not bracket a {kind} crossing ({ga}, {gb})")
     a, b, side = orbit_a, orbit_b, 0
+    if options.get("multiplier_radius"):   # the brackets' count (+1: a dropped unpaired one) to start with
+        k = max(orbit_a.multipliers.size, orbit_b.multipliers.size) + 1
+        options = {**options, "n_multipliers": max(options.get("n_multipliers", 6), k)}
     for _ in range(max_iterations):
         f = ga / (ga - gb)
         p = a.p + f * (b.p - a.p)

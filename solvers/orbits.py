@@ -33,8 +33,9 @@ Newton on (U0, T): residual Phi(U0, T) - U0 and the phase condition <U0 - U_ref,
 GMRES; an optional extra linear constraint (amplitude, arclength) frees p.  Converged when
 max|Phi(U0, T) - U0| <= tol (period-map tolerance, default 1e-9) and the phase residual is
 below tol.  Floquet multipliers: eigenvalues of M = dPhi/dU0 (dense for n <= multiplier_dense_limit,
-else ARPACK with a LinearOperator); the one nearest 1 is the trivial multiplier, reported as
-|mu_1 - 1| (O(h^2) for the discrete map, -> 0 with N).
+else ARPACK with a LinearOperator: the leading k, or with a radius r as many as it takes for
+the smallest to be < r, so that none near the unit circle hides behind the computed ones); the
+one nearest 1 is the trivial multiplier, reported as |mu_1 - 1| (O(h^2), -> 0 with N).
 """
 from __future__ import annotations
 
@@ -49,7 +50,7 @@ from .linear import factorize as sparse_factorize
 from .timestep import bdf_coefficients, extrapolate
 
 __all__ = ["step_schedule", "Trajectory", "period_map", "Orbit", "OrbitError", "solve_orbit",
-           "floquet_multipliers", "OrbitStats"]
+           "floquet_multipliers", "floquet_vector", "OrbitStats"]
 
 
 class OrbitError(RuntimeError):
@@ -83,27 +84,32 @@ def _factorize(A, dense_limit, factorize):
     return sparse_factorize(sp.csr_matrix(A))
 
 
-def step_schedule(N, start_levels=2):
-    """Fractions s_i of T (sum 1), orders, alpha_i, gamma_i of the N + k steps of the period map."""
+def step_schedule(N, start_levels=2, repeats=1):
+    """Fractions s_i of T (sum 1), orders, alpha_i, gamma_i of the N + k steps of the period map;
+    repeats = 2: the map composed with itself over T (the same start at 0 and T/2: a period-2
+    point of the N-step map, e.g. the branch after a period doubling)."""
     if int(N) != N or N < 3:
         raise ValueError(f"N (steps per period) must be an integer >= 3, got {N!r}")
     if int(start_levels) != start_levels or not 0 <= start_levels <= 10:
         raise ValueError(f"start_levels must be an integer in [0, 10], got {start_levels!r}")
+    if repeats not in (1, 2, 3, 4):
+        raise ValueError(f"repeats must be 1, 2, 3 or 4, got {repeats!r}")
     k = int(start_levels)
     s = [2.0 ** -k] + [2.0 ** -(k - j) for j in range(k)] + [1.0] * (int(N) - 1)
     coef = [bdf_coefficients(s[0])] + [bdf_coefficients(s[i], s[i - 1]) for i in range(1, len(s))]
-    return (np.array(s) / N, np.array([1] + [2] * (len(s) - 1)),
-            np.array([c[0] for c in coef]), np.array([c[1] for c in coef]))
+    r = int(repeats)
+    return (np.tile(s, r) / (N * r), np.tile([1] + [2] * (len(s) - 1), r),
+            np.tile([c[0] for c in coef], r), np.tile([c[1] for c in coef], r))
 
 
 class Trajectory:
     """One evaluation of the period map with everything its linearisation needs."""
 
     def __init__(self, problem, U0, T, p, N, start_levels=2, step_tol=1e-14, max_step_iterations=20,
-                 with_parameter=False, dense_limit=200, factorize=None, stats=None):
-        self.problem, self.T, self.p, self.N = problem, float(T), p, N
+                 with_parameter=False, dense_limit=200, factorize=None, stats=None, repeats=1):
+        self.problem, self.T, self.p, self.N, self.repeats = problem, float(T), p, N, repeats
         self.stats = stats if stats is not None else OrbitStats()
-        self.s, self.orders, self.alpha, self.gamma = step_schedule(N, start_levels)
+        self.s, self.orders, self.alpha, self.gamma = step_schedule(N, start_levels, repeats)
         self.h = self.s * self.T
         self.times = np.concatenate([[0.0], np.cumsum(self.h)])
         self.times[-1] = self.T
@@ -199,16 +205,60 @@ def period_map(problem, U0, T, p, N, **options) -> Trajectory:
     return Trajectory(problem, U0, T, p, N, **options)
 
 
-def floquet_multipliers(traj: Trajectory, k=6, dense_limit=60):
-    """Eigenvalues of the monodromy M = dPhi/dU0 (modulus descending; all of them if n <= dense_limit)."""
+def _drop_unpaired(mu):
+    """Drop a complex multiplier whose conjugate is not in the list: ARPACK's k-th value may be
+    one of a pair; counted alone it would fake or hide a Neimark-Sacker crossing."""
+    keep = []
+    for z in mu:
+        if abs(z.imag) <= 1e-7 * max(1.0, abs(z)) or np.min(np.abs(mu - np.conj(z))) <= 1e-7 * max(1.0, abs(z)):
+            keep.append(z)
+    return np.array(keep, dtype=mu.dtype)
+
+
+def floquet_multipliers(traj: Trajectory, k=6, dense_limit=60, radius=None, k_max=48):
+    """Eigenvalues of the monodromy M = dPhi/dU0, modulus descending: all of them if
+    n <= dense_limit, else the k leading ones by ARPACK (a last complex one without its
+    conjugate is dropped).  radius (e.g. 0.5): grow k (doubling, up to min(k_max, n - 2)) until
+    the smallest computed modulus is below radius, so that every multiplier with |mu| >= radius
+    -- the trivial one and any near the unit circle -- is among them; None: exactly k."""
     n = traj.states.shape[1]
     if n <= dense_limit:
         M = np.column_stack([traj.tangent(e) for e in np.eye(n)])
         mu = np.linalg.eigvals(M)
+        return mu[np.argsort(-np.abs(mu))]
+    if radius is not None and not 0 < radius < 1:
+        raise ValueError(f"radius (multiplier radius) must be in (0, 1) or None, got {radius!r}")
+    op = spla.LinearOperator((n, n), matvec=lambda v: traj.tangent(np.real(v)), dtype=float)
+    k_top = max(1, min(int(k_max), n - 2))
+    k = min(int(k), n - 2)
+    while True:
+        mu = spla.eigs(op, k=k, which="LM", return_eigenvectors=False, tol=1e-10)
+        mu = _drop_unpaired(mu[np.argsort(-np.abs(mu))])
+        if radius is None or np.min(np.abs(mu)) < radius or k >= k_top:
+            return mu
+        k = min(2 * k, k_top)
+
+
+def floquet_vector(traj: Trajectory, target, k=6, dense_limit=60):
+    """(mu, w): the monodromy's multiplier nearest `target` (e.g. -1 at a period doubling) and
+    its eigenvector, |w| = 1, real if mu is (sign: largest component positive); dense if
+    n <= dense_limit, else ARPACK shift-free (the k leading ones: target must be among them)."""
+    n = traj.states.shape[1]
+    if n <= dense_limit:
+        M = np.column_stack([traj.tangent(e) for e in np.eye(n)])
+        mu, W = np.linalg.eig(M)
     else:
         op = spla.LinearOperator((n, n), matvec=lambda v: traj.tangent(np.real(v)), dtype=float)
-        mu = spla.eigs(op, k=min(k, n - 2), which="LM", return_eigenvectors=False, tol=1e-10)
-    return mu[np.argsort(-np.abs(mu))]
+        mu, W = spla.eigs(op, k=min(k, n - 2), which="LM", tol=1e-10)
+    i = int(np.argmin(np.abs(mu - target)))
+    w = W[:, i]
+    if abs(mu[i].imag) <= 1e-7 * max(1.0, abs(mu[i])):
+        w = np.real(w * np.exp(-1j * np.angle(w[np.argmax(np.abs(w))])))   # a real vector
+        mu_i = float(mu[i].real)
+    else:
+        mu_i = complex(mu[i])
+    w = w / np.linalg.norm(w)
+    return mu_i, w * np.sign(np.real(w[np.argmax(np.abs(w))]))
 
 
 @dataclass
@@ -224,6 +274,7 @@ class Orbit:
     trajectory: Trajectory = field(repr=False)
     multipliers: np.ndarray = None
     trivial_error: float = None      # |mu_1 - 1| of the multiplier nearest 1
+    multiplier_radius: float = None  # the radius asked for (floquet_multipliers); None: fixed count
     stats: OrbitStats = None
     history: list = field(default_factory=list)   # residual per Newton iteration
 
@@ -246,15 +297,25 @@ class Orbit:
         return None if m is None else bool(np.all(np.abs(m) < 1))
 
 
-def _set_multipliers(orbit, k, dense_limit):
-    mu = floquet_multipliers(orbit.trajectory, k=k, dense_limit=dense_limit)
-    orbit.multipliers = mu
+    def multipliers_complete(self, radius=None):
+        """True if every multiplier with |mu| >= radius (default the one asked for; else 1)
+        is known: the smallest computed modulus is below it (always so for the dense case)."""
+        if self.multipliers is None:
+            return None
+        r = radius or self.multiplier_radius or 1.0
+        return bool(np.min(np.abs(self.multipliers)) < r)
+
+
+def _set_multipliers(orbit, k, dense_limit, radius=None, k_max=48):
+    mu = floquet_multipliers(orbit.trajectory, k=k, dense_limit=dense_limit, radius=radius, k_max=k_max)
+    orbit.multipliers, orbit.multiplier_radius = mu, radius
     orbit.trivial_error = float(np.min(np.abs(mu - 1)))
 
 
 def solve_orbit(problem, U0, T, p, N, *, phase=None, constraint=None, tol=1e-9, max_iterations=20,
-                gmres_rtol=1e-10, gmres_restart=None, start_levels=2, step_tol=1e-14,
-                multipliers=True, n_multipliers=6, multiplier_dense_limit=60, dense_limit=200,
+                gmres_rtol=1e-10, gmres_restart=None, start_levels=2, step_tol=1e-14, repeats=1,
+                multipliers=True, n_multipliers=6, multiplier_radius=None, max_multipliers=48,
+                multiplier_dense_limit=60, dense_limit=200,
                 factorize=None, stats=None, max_halvings=6, callback=None) -> Orbit:
     """Newton for a periodic orbit: Phi(U0, T, p) = U0, <U0 - U_ref, v_ref> = 0.
 
@@ -262,9 +323,12 @@ def solve_orbit(problem, U0, T, p, N, *, phase=None, constraint=None, tol=1e-9, 
     constraint: None (p fixed) or (c_U, c_T, c_p, value): the extra equation
       <c_U, U0> + c_T T + c_p p = value that frees p (a float); needs problem.parameter_derivative.
     tol: on max|Phi - U0| and on |phase residual| (units of U).  gmres_rtol: relative GMRES
-      tolerance of the bordered solve.  N steps per period; start_levels, step_tol as Trajectory.
+      tolerance of the bordered solve.  N steps per period; start_levels, step_tol as Trajectory;
+      repeats (step_schedule): T covers that many N-step maps.
     multipliers: compute the Floquet multipliers at the converged orbit (all from the dense
-      monodromy if n <= multiplier_dense_limit, else the n_multipliers leading ones by ARPACK).
+      monodromy if n <= multiplier_dense_limit, else the n_multipliers leading ones by ARPACK;
+      with multiplier_radius r in (0, 1) more, up to max_multipliers, until the smallest is < r:
+      floquet_multipliers).
     dense_limit: factorise step matrices densely up to this size (else solvers.linear.factorize,
       or the given factorize(A) -> object with solve(b)).
     max_halvings: step damping (a trial step whose map fails or whose residual grows tenfold
@@ -278,7 +342,7 @@ def solve_orbit(problem, U0, T, p, N, *, phase=None, constraint=None, tol=1e-9, 
         raise ValueError(f"tol must be > 0, got {tol!r}")
     stats = stats if stats is not None else OrbitStats()
     free_p = constraint is not None
-    opts = dict(start_levels=start_levels, step_tol=step_tol, with_parameter=free_p,
+    opts = dict(start_levels=start_levels, step_tol=step_tol, with_parameter=free_p, repeats=repeats,
                 dense_limit=dense_limit, factorize=factorize, stats=stats)
     U, T = np.array(U0, dtype=float), float(T)
     n = U.size
@@ -306,7 +370,8 @@ def solve_orbit(problem, U0, T, p, N, *, phase=None, constraint=None, tol=1e-9, 
         if res <= tol and np.max(np.abs(F[n:])) <= tol:
             orbit = Orbit(U, T, p, N, True, res, abs(g), it, traj, stats=stats, history=history)
             if multipliers:
-                _set_multipliers(orbit, n_multipliers, multiplier_dense_limit)
+                _set_multipliers(orbit, n_multipliers, multiplier_dense_limit, multiplier_radius,
+                                 max_multipliers)
             return orbit
         if it == max_iterations:
             break
@@ -334,6 +399,7 @@ def solve_orbit(problem, U0, T, p, N, *, phase=None, constraint=None, tol=1e-9, 
             try:
                 if not T1 > 0:
                     raise OrbitError(f"the period became {T1}")
+                trial = None       # drop the last trial (it may be the current map) before the next
                 trial = Trajectory(problem, U1, T1, p1, N, **opts)
                 if np.max(np.abs(trial.U_end - U1)) <= 10 * max(res, tol):
                     break

@@ -1,9 +1,11 @@
 """Implicit time integration of the DAE  R(U, Udot) = B(U) Udot + F(U) = 0  by BDF2 (or BDF1,
 or Crank-Nicolson).
 
-The integrator sees a duck-typed `dae`: residual(U, Udot); jacobian(U, Udot) = dR/dU at fixed
-Udot, including d(B(U) Udot)/dU; mass(U) = B(U); optionally iteration_matrix(U, Udot, c) =
-dR/dU + c B, observe(t, U, Udot) -> dict of floats (recorded at every accepted step) and
+The integrator sees a duck-typed `dae` with the project's one signature (state, time
+derivative, parameters; p is passed through unchanged, integrate(..., p=...)): residual(U, Udot,
+p); jacobian(U, Udot, p) = dR/dU at fixed Udot, including d(B(U) Udot)/dU; mass(U, p) = B(U);
+optionally iteration_matrix(U, Udot, p, c) = dR/dU + c B, observe(t, U, Udot) -> dict of
+floats (recorded at every accepted step) and
 at_time(t), called before each step attempt with its new time (a residual with explicit time
 dependence, e.g. a forcing S(t); without it a clock unknown tau' = 1 does the same).
 
@@ -41,109 +43,15 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict
 
 import numpy as np
 import scipy.sparse as sp
 
 from .linear import factorize as default_factorize
+from .time_result import Series, Statistics, StepFailure, TimeResult
 
-__all__ = ["integrate", "TimeResult", "Statistics", "Series", "StepFailure",
-           "iteration_matrix", "bdf_coefficients", "extrapolate", "error_factor"]
-
-
-@dataclass
-class Statistics:
-    steps: int = 0                      # accepted steps
-    rejected: int = 0                   # rejected by the local error test
-    newton_failures: int = 0            # attempts whose Newton iteration failed -> h/2
-    newton_iterations: int = 0
-    factorizations: int = 0
-    residual_evaluations: int = 0
-    jacobian_assemblies: int = 0
-    mass_assemblies: int = 0
-    iteration_matrix_assemblies: int = 0   # calls of dae.iteration_matrix
-    refreshes: dict = field(default_factory=dict)   # reason -> number of matrix refreshes
-    assembly_seconds: float = 0.0
-    factor_seconds: float = 0.0
-    solve_seconds: float = 0.0
-    wall_seconds: float = 0.0
-
-    def per_step(self) -> dict:
-        """The amortised cost of one accepted step (counts and seconds)."""
-        return {k: getattr(self, k) / max(self.steps, 1) for k in (
-            "newton_iterations", "factorizations", "residual_evaluations", "assembly_seconds",
-            "factor_seconds", "solve_seconds", "wall_seconds")}
-
-    def summary(self) -> str:
-        p = self.per_step()
-        other = self.wall_seconds - self.assembly_seconds - self.factor_seconds - self.solve_seconds
-        return (f"{self.steps} steps ({self.rejected} rejected, {self.newton_failures} Newton failures), "
-                f"{p['newton_iterations']:.2f} Newton iterations/step, {self.factorizations} factorisations "
-                f"({p['factorizations']:.3f}/step; {self.refreshes}), {self.residual_evaluations} residuals; "
-                f"wall {self.wall_seconds:.2f} s = assembly {self.assembly_seconds:.2f} + factor "
-                f"{self.factor_seconds:.2f} + solve {self.solve_seconds:.2f} + other {other:.2f}; "
-                f"{1e3 * p['wall_seconds']:.2f} ms/step")
-
-
-class Series:
-    """Time series recorded at accepted steps; series["t"] and series[name] are array views of
-    growing buffers, so a stop test can read them at every step for free."""
-
-    def __init__(self, columns=None):
-        columns = columns or {}
-        self._n = len(next(iter(columns.values()))) if columns else 0
-        self._cap = max(16, 2 * self._n)
-        self._data = {}
-        for name, values in columns.items():
-            self._column(name)[:self._n] = values
-
-    def _column(self, name):
-        if name not in self._data:                # a late column is NaN before it appeared
-            self._data[name] = np.full(self._cap, np.nan)
-        return self._data[name]
-
-    def append(self, row):
-        if self._n == self._cap:
-            self._cap *= 2
-            for name, buf in self._data.items():
-                self._data[name] = np.concatenate([buf, np.full(len(buf), np.nan)])
-        for name, value in row.items():
-            self._column(name)[self._n] = value
-        self._n += 1
-
-    def __getitem__(self, name):
-        return self._data[name][:self._n]
-
-    def __len__(self):
-        return self._n
-
-    def keys(self):
-        return self._data.keys()
-
-    def as_dict(self):
-        return {name: self[name].copy() for name in self._data}
-
-
-@dataclass
-class TimeResult:
-    times: np.ndarray
-    series: dict                        # name -> array at every accepted step ("t" included)
-    U: np.ndarray
-    Udot: np.ndarray
-    t: float
-    stats: Statistics
-    stop_reason: str                    # "t_end", "n_steps" or the string returned by stop()
-    state: dict                         # the checkpoint content: pass as resume= to continue
-
-
-class StepFailure(RuntimeError):
-    """No convergence down to dt_min; .t, .U, .Udot are the last accepted state and .result
-    the run so far (the checkpoint file, if any, holds the same state)."""
-
-    def __init__(self, message, result: TimeResult):
-        super().__init__(message)
-        self.result, self.t, self.U, self.Udot = result, result.t, result.U, result.Udot
+__all__ = ["integrate", "iteration_matrix", "bdf_coefficients", "extrapolate", "error_factor"]
 
 
 class _NoConvergence(Exception):
@@ -173,16 +81,16 @@ def error_factor(alpha, h, t_new, t_oldest):
     return 1.0 / (1.0 + alpha * (t_new - t_oldest) / h)
 
 
-def iteration_matrix(dae, U, Udot, c):
+def iteration_matrix(dae, U, Udot, p, c):
     """dR/dU + c dR/dUdot at (U, Udot), from dae.iteration_matrix when it exists."""
     if hasattr(dae, "iteration_matrix"):
-        return sp.csr_matrix(dae.iteration_matrix(U, Udot, c))
-    return sp.csr_matrix(dae.jacobian(U, Udot) + c * dae.mass(U))
+        return sp.csr_matrix(dae.iteration_matrix(U, Udot, p, c))
+    return sp.csr_matrix(dae.jacobian(U, Udot, p) + c * dae.mass(U, p))
 
 
 class _Integrator:
-    def __init__(self, dae, dt, options, factorize):
-        self.dae, self.dt, self.o, self.factorize = dae, dt, options, factorize
+    def __init__(self, dae, p, dt, options, factorize):
+        self.dae, self.p, self.dt, self.o, self.factorize = dae, p, dt, options, factorize
         self.stats = Statistics()
         self.lu = None
         self.point = None                   # (U, Udot, c) of the live matrix
@@ -191,7 +99,7 @@ class _Integrator:
     # --- counted and timed calls into the model and the linear algebra
     def residual(self, U, Udot):
         t = time.perf_counter()
-        R = np.asarray(self.dae.residual(U, Udot), dtype=float)
+        R = np.asarray(self.dae.residual(U, Udot, self.p), dtype=float)
         self.stats.assembly_seconds += time.perf_counter() - t
         self.stats.residual_evaluations += 1
         return R
@@ -204,7 +112,7 @@ class _Integrator:
         else:
             s.jacobian_assemblies += 1
             s.mass_assemblies += 1
-        A = iteration_matrix(self.dae, U, Udot, c)
+        A = iteration_matrix(self.dae, U, Udot, self.p, c)
         t1 = time.perf_counter()
         s.assembly_seconds += t1 - t
         self.lu = self.factorize(A)
@@ -315,8 +223,10 @@ def integrate(dae, U0, t0=0.0, t_end=None, n_steps=None, dt=None, *, scheme="bdf
               max_growth=2.0, start_levels=3, newton="modified", newton_rtol=1e-8, newton_atol=1e-10,
               residual_tol=None, max_iterations=10, refresh_rate=0.3, refresh_iterations=5,
               refresh_shift=0.2, Udot0=None, factorize=None, checkpoint=None, checkpoint_every=100,
-              resume=None, stop=None, callback=None) -> TimeResult:
-    """Integrate R(U, Udot) = 0 from (t0, U0) to t_end and/or for n_steps.
+              resume=None, stop=None, callback=None, p=None) -> TimeResult:
+    """Integrate R(U, Udot; p) = 0 from (t0, U0) to t_end and/or for n_steps.
+
+    p: the parameters, passed unchanged to the dae's residual, jacobian and mass.
 
     dt: the fixed step (adaptive=False), or the first step size in adaptive mode.
     n_steps: fixed mode: stop at t0 + n_steps dt; adaptive: stop after n_steps accepted steps
@@ -353,7 +263,7 @@ def integrate(dae, U0, t0=0.0, t_end=None, n_steps=None, dt=None, *, scheme="bdf
     o = dict(scheme=scheme, newton=newton, newton_rtol=newton_rtol, newton_atol=newton_atol,
              residual_tol=residual_tol, max_iterations=max_iterations, refresh_rate=refresh_rate,
              refresh_iterations=refresh_iterations, refresh_shift=refresh_shift)
-    run = _Integrator(dae, dt, o, factorize or default_factorize)
+    run = _Integrator(dae, p, dt, o, factorize or default_factorize)
     dt_min = dt * 2.0 ** -20 if dt_min is None else dt_min
     dt_max = np.inf if dt_max is None else dt_max
     observe = getattr(dae, "observe", None)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from solvers import beam as bm
+from channel import beam as bm
 from solvers.newton import newton
 
 L, C_LAMBDA, H = 5.0, 1600.0, 0.01

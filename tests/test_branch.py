@@ -61,7 +61,7 @@ def test_null_vector_at_the_fold(coarse, coarse_branch):
     branch, _ = coarse_branch
     par = make_parameters(re=202.0, c_lambda=1600.0)
     for sp in branch.folds:
-        J = coarse.model.jacobian(sp.state, par.replace(re=sp.param))
+        J = coarse.model.jacobian(sp.state, None, par.replace(re=sp.param))
         v = sp.data["null_vector"]
         assert np.linalg.norm(J @ v) < 1e-7 * abs(J).sum(axis=1).max() * np.linalg.norm(v)
 
@@ -159,10 +159,10 @@ def test_fine_folds_and_the_reference():
     the pressure in the whole channel (rigid channel, Re = 200: p at the beam midpoint
     1.94813 instead of the Poiseuille 1.95; the folds move by dp / (dp_mid/dRe) ~ -0.0019 /
     -0.0098).  The experiment that found this (the Poiseuille shear traction supplied at the
-    traction-free outlet, tests/parallel_outflow.py) gives the same folds as the parallel
+    traction-free outlet, bifurc/parallel_outflow.py) gives the same folds as the parallel
     outlet: Poiseuille flow satisfies both outlet conditions."""
     from bifurc.channel import Channel
-    from parallel_outflow import parallel_outflow_folds
+    from bifurc.parallel_outflow import parallel_outflow_folds
     ch = Channel("fine")
     folds = {}
     for outlet in ("parallel", "traction-free"):

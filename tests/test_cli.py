@@ -53,7 +53,7 @@ def test_console_script_and_argparse_errors():
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0 and "--re" in r.stderr
     r = subprocess.run([BIN, "mesh", "--level", "coarse"], capture_output=True, text=True)
-    from solvers.mesh import channel_mesh
+    from channel.mesh import channel_mesh
     assert r.returncode == 0 and "triangles" in r.stdout
     assert str(channel_mesh("coarse").n_triangles) in r.stdout
 

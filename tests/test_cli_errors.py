@@ -220,7 +220,7 @@ def test_time_step_failure_and_cycle_resume_checks(tmp_path, monkeypatch, capsys
     from bifurc.cycles import ChannelDAE
     original, calls = ChannelDAE.residual, {"n": 0}
 
-    def residual(self, U, Udot):
+    def residual(self, U, Udot, p=None):
         calls["n"] += 1
         R = original(self, U, Udot)
         return R * np.nan if calls["n"] > 12 else R

@@ -130,6 +130,25 @@ def test_resume_after_interruption_gives_the_uninterrupted_branch(tmp_path, pred
     assert_same_branch(resumed, Branch.load(path))
 
 
+def test_resume_after_a_hard_kill_gives_the_uninterrupted_branch(tmp_path):
+    """A killed process leaves its last checkpoint with stop_reason "running": resuming it
+    continues (it used to return the partial branch as finished)."""
+    import shutil
+    problem = Chain()
+    u0, p0 = chain_start(problem)
+    reference = continuation(problem, u0, p0, params(), events=[mid_event()])
+    path, killed = tmp_path / "run.npz", tmp_path / "killed.npz"
+
+    def snapshot(branch):               # the file as a SIGKILL after 18 points leaves it
+        if len(branch) == 18:
+            shutil.copy(path, killed)
+    continuation(problem, u0, p0, params(path), events=[mid_event()], callback=snapshot)
+    partial = Branch.load(killed)
+    assert partial.stop_reason == "running" and 0 < len(partial) <= 18
+    resumed = continuation(problem, resume=killed, events=[mid_event()])
+    assert_same_branch(reference, resumed, exact_statistics=False)
+
+
 def test_resume_of_a_finished_branch(tmp_path):
     path = tmp_path / "short.npz"
     problem = Chain()

@@ -170,7 +170,7 @@ def test_curve_commands_take_the_model_options(tmp_path, capsys):
 
 def test_curve_mass_has_the_wall_terms(coarse):
     """ChannelTwoParameters.mass is the model's B with the parameters: wall damping adds
-    c_d M_b in the beam rows (solvers/wall.py), as in bifurc.stability."""
+    c_d M_b in the beam rows (channel/effects/wall_damping.py, wall_inertia.py), as in bifurc.stability."""
     from bifurc.curves import ChannelTwoParameters
     par = make_parameters(re=200.0, c_lambda=1600.0, wall_damping=0.3)
     problem = ChannelTwoParameters(coarse, par)

@@ -124,9 +124,9 @@ def test_steady_state_unchanged(coarse, steady_state):
 def test_rigid_poiseuille_kept_exactly(coarse):
     """The rigid channel (fluid rows only) with the Poiseuille outlet traction supplied is
     exactly steady in Poiseuille flow, and stays so to round-off."""
-    from test_poiseuille import outlet_shear_load
+    from bifurc.parallel_outflow import outlet_shear_load
     model = coarse.model
-    from solvers.model import ModelParameters
+    from channel.parameters import ModelParameters
     par = ModelParameters(re=200.0, outlet="traction-free")
     cols = np.arange(model.n_vel + model.nP)
     load = outlet_shear_load(coarse, 200.0)[cols]
@@ -137,13 +137,13 @@ def test_rigid_poiseuille_kept_exactly(coarse):
         return U
 
     class Rigid:
-        def residual(self, x, xd):
-            return model.residual(full(x), par, full(xd))[cols] - load
+        def residual(self, x, xd, p=None):
+            return model.residual(full(x), full(xd), par)[cols] - load
 
-        def jacobian(self, x, xd):
-            return model.jacobian(full(x), par, full(xd))[cols][:, cols]
+        def jacobian(self, x, xd, p=None):
+            return model.jacobian(full(x), full(xd), par)[cols][:, cols]
 
-        def mass(self, x):
+        def mass(self, x, p=None):
             return model.mass(full(x))[cols][:, cols]
 
     U0 = model.poiseuille_state(200.0)[cols]

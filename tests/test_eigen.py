@@ -10,7 +10,7 @@ import pytest
 
 from solvers.eigen import eigs_near, leading_eigenvalues
 from solvers.linear import factorize
-from test_eigen_pencils import pencil
+from solvers.pencils import pencil
 
 AGREE = 1e-8          # |mu - mu_QZ| <= AGREE * max(1, |mu|) for every reported eigenvalue
 

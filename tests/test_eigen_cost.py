@@ -56,14 +56,15 @@ def test_default_is_the_wide_targets_strategy():
 @pytest.fixture(scope="module", params=[(30.0, 1600.0, 1.95), (60.0, 100.0, 1.95)],
                 ids=["re30-cl1600", "re60-cl100"])
 def tiny_pencil(request):
-    from solvers.mesh import channel_mesh
-    from solvers.model import FluidBeamModel, ModelParameters
-    from solvers.steady import first_steady_state
+    from channel.mesh import channel_mesh
+    from channel.model import FluidBeamModel
+    from channel.parameters import ModelParameters
+    from channel.steady import first_steady_state
     re, cl, pe = request.param
     model = FluidBeamModel(channel_mesh(counts=(2, 4, 4, 4), Lu=5.0, L=5.0, Ld=30.0))
     par = ModelParameters(re=re, c_lambda=cl, p_e=pe)
     U = first_steady_state(model, par)[0].x
-    A, M = -model.jacobian(U, par), model.mass(U)
+    A, M = -model.jacobian(U, None, par), model.mass(U)
     alpha, beta = sla.eig(A.toarray(), M.toarray(), homogeneous_eigvals=True)[0]
     finite = np.abs(beta) > 1e-8 * np.abs(alpha)
     return A, M, alpha[finite] / beta[finite]

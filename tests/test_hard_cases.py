@@ -51,7 +51,7 @@ def test_folds_1e3_apart_near_the_cusp_are_found_as_two(coarse):
     assert folds == pytest.approx(FOLDS_NEAR_CUSP, abs=1e-6)
     # and J is singular there (null vector)
     for sp in b.folds:
-        J = coarse.model.jacobian(sp.state, make_parameters(re=sp.param, c_lambda=C_NEAR_CUSP))
+        J = coarse.model.jacobian(sp.state, None, make_parameters(re=sp.param, c_lambda=C_NEAR_CUSP))
         v = sp.data["null_vector"]
         assert np.linalg.norm(J @ v) < 1e-7 * abs(J).sum(axis=1).max() * np.linalg.norm(v)
 

@@ -23,7 +23,7 @@ from bifurc.problem import ChannelProblem
 from bifurc.stability import spectrum
 from continuation import continuation
 from solvers.newton import NewtonError
-from solvers.steady import solve_steady
+from channel.steady import solve_steady
 from solvers.timestep import integrate
 from test_branch import COARSE_FOLDS
 from test_hard_cases import C_NEAR_CUSP, CUSP, FOLDS_NEAR_CUSP
@@ -211,7 +211,7 @@ SOFT = make_parameters(re=100.0, c_lambda=10.0)
 
 
 def test_soft_wall_at_low_re(coarse):
-    """c_lambda = 10, Re = 100, p_e = 1.95 (the soft-wall start at solvers.steady.FLAT_RE = 190,
+    """c_lambda = 10, Re = 100, p_e = 1.95 (the soft-wall start at channel.steady.FLAT_RE = 190,
     then down in Re; tests/test_steady.py takes the same wall up to Re 300 past its six limit
     points).  Measured on coarse: y_max 3.3217, P 4.5665, residual 2e-14, published imbalance
     -2.5e-4.  The Poiseuille pressure at the beam midpoint, 12 (Ld + L/2) / Re = 3.9, is twice

@@ -61,7 +61,7 @@ def test_critical_eigenvector(coarse, across_first_hopf):
     """J phi = i omega B phi at the located point (the pencil of MODEL.md)."""
     sp = [s for s in across_first_hopf.special_points if s.kind == "hopf"][0]
     par = make_parameters(re=sp.param, c_lambda=100.0)
-    J, B = -coarse.model.jacobian(sp.state, par), coarse.model.mass(sp.state, par)
+    J, B = -coarse.model.jacobian(sp.state, None, par), coarse.model.mass(sp.state, par)
     phi = sp.data["eigenvector_real"] + 1j * sp.data["eigenvector_imag"]
     r = J @ phi - 1j * sp.data["omega"] * (B @ phi)
     assert np.linalg.norm(r) < 1e-6 * np.linalg.norm(J @ phi)

@@ -40,8 +40,8 @@ def state(request, coarse, steady_state):
 
 def test_dR_dU(state):
     model, par, U, Udot, dU = state
-    J = model.jacobian(U, par, Udot)
-    f = lambda x: model.residual(x, par, Udot)
+    J = model.jacobian(U, Udot, par)
+    f = lambda x: model.residual(x, Udot, par)
     for name in BLOCKS:
         rows = model.row_blocks[name]
         _, rem = taylor_remainders(f, U, dU, J @ dU, eps0=1e-3, halvings=4, rows=rows)
@@ -54,7 +54,7 @@ def test_dR_dUdot_is_exact(state):
     """R is linear in Udot: B(U) must reproduce its change to round-off."""
     model, par, U, Udot, dU = state
     B = model.mass(U)
-    f = lambda x: model.residual(U, par, x)
+    f = lambda x: model.residual(U, x, par)
     _, rem = taylor_remainders(f, Udot, dU, B @ dU, eps0=1e-1, halvings=3)
     change = np.linalg.norm(B @ dU) * 1e-1
     assert max(rem) < 1e-10 * change, rem
@@ -63,14 +63,14 @@ def test_dR_dUdot_is_exact(state):
 def test_mass_matrix_is_the_time_derivative_part(state):
     """R(U, Udot) - R(U, 0) = B(U) Udot (the DAE form R = B(U) Udot + F(U))."""
     model, par, U, Udot, _ = state
-    lhs = model.residual(U, par, Udot) - model.residual(U, par)
+    lhs = model.residual(U, Udot, par) - model.residual(U, None, par)
     assert np.linalg.norm(lhs - model.mass(U) @ Udot) < 1e-12 * np.linalg.norm(lhs)
 
 
 def test_dR_dRe(state):
     model, par, U, Udot, _ = state
-    dR = model.dparam(U, par, "re", Udot)
-    f = lambda re: model.residual(U, par.replace(re=float(re)), Udot)
+    dR = model.dparam(U, Udot, par, "re")
+    f = lambda re: model.residual(U, Udot, par.replace(re=float(re)))
     _, rem = taylor_remainders(f, par.re, 1.0, dR, eps0=10.0, halvings=4)
     r = ratios(rem)
     print("dR/dRe", rem, r)
@@ -81,8 +81,8 @@ def test_dR_dRe(state):
 def test_dR_dparam_linear(state, name):
     """R is affine in c_lambda (with c_kappa following it) and in p_e."""
     model, par, U, Udot, _ = state
-    dR = model.dparam(U, par, name, Udot)
-    f = lambda v: model.residual(U, par.replace(**{name: float(v)}), Udot)
+    dR = model.dparam(U, Udot, par, name)
+    f = lambda v: model.residual(U, Udot, par.replace(**{name: float(v)}))
     x0 = getattr(par, name)
     _, rem = taylor_remainders(f, x0, 1.0, dR, eps0=0.1 * x0, halvings=3)
     assert np.linalg.norm(dR) > 0
@@ -93,8 +93,8 @@ def test_c_kappa_follows_c_lambda(state):
     """dR/dc_lambda includes the bending stiffness c_kappa = h^2/12 c_lambda: compare with
     the derivative at fixed c_kappa, which must differ."""
     model, par, U, Udot, _ = state
-    tied = model.dparam(U, par, "c_lambda", Udot)
-    fixed = model.dparam(U, par.replace(c_kappa=par.ck), "c_lambda", Udot)
+    tied = model.dparam(U, Udot, par, "c_lambda")
+    fixed = model.dparam(U, Udot, par.replace(c_kappa=par.ck), "c_lambda")
     assert np.linalg.norm(tied - fixed) > 1e-8 * np.linalg.norm(tied)
 
 
@@ -112,7 +112,7 @@ def test_mass_matrix_is_the_rate_of_kinetic_energy(state):
         return sum(np.sum(s.W * np.sum(s.u**2, axis=-1)) / 2 for s in states.values())
 
     u, _, _ = model.split(U)
-    lhs = u.ravel() @ (model.full_momentum_residual(U, par, Udot) - model.full_momentum_residual(U, par))
+    lhs = u.ravel() @ (model.full_momentum_residual(U, Udot, par) - model.full_momentum_residual(U, None, par))
     eps = 1e-6
     dK = (kinetic(U + eps * Udot) - kinetic(U - eps * Udot)) / (2 * eps)
     assert lhs == pytest.approx(dK, rel=1e-7)

@@ -1,4 +1,4 @@
-"""Manufactured solutions through the production code path (tests/manufactured.py): the
+"""Manufactured solutions through the production code path (channel/manufactured.py): the
 model's residual with spine map, ALE terms and reaction load, forced by S(t) computed from
 MODEL.md's equations, stepped by solvers/timestep.py (BDF2, with its at_time hook).
 
@@ -13,8 +13,9 @@ both laws and both outlets are in benchmarks/manufactured_orders.py (and the slo
 import numpy as np
 import pytest
 
-import manufactured as mf
-from solvers.model import FluidBeamModel, ModelParameters
+from channel import manufactured as mf
+from channel.model import FluidBeamModel
+from channel.parameters import ModelParameters
 from solvers.newton import newton
 from solvers.timestep import integrate
 
@@ -30,7 +31,7 @@ def parameters(law="new", outlet="parallel"):
 def solve_steady(model, par, sol, t=0.0):
     """Newton on R(U, 0) = S(t) from the sampled exact state."""
     S = mf.Forcing(model, par, sol)(t)
-    res = newton(lambda x: model.residual(x, par) - S, lambda x: model.jacobian(x, par),
+    res = newton(lambda x: model.residual(x, None, par) - S, lambda x: model.jacobian(x, None, par),
                  mf.exact_state(model, sol, t), tol=1e-11, blocks=model.row_blocks)
     return res.x
 
@@ -98,14 +99,14 @@ def test_at_time_hook_is_called_with_each_step_time():
             self.times.append(t)
             self.f = np.cos(t)
 
-        def residual(self, U, Udot):
+        def residual(self, U, Udot, p=None):
             return Udot - self.f
 
-        def jacobian(self, U, Udot):
+        def jacobian(self, U, Udot, p=None):
             import scipy.sparse as sp
             return sp.csr_matrix((1, 1))
 
-        def mass(self, U):
+        def mass(self, U, p=None):
             import scipy.sparse as sp
             return sp.identity(1, format="csr")
 
@@ -164,7 +165,7 @@ def test_steady_spatial_orders_four_meshes(law, outlet):
 
 
 def test_beam_alone_nodal_orders():
-    """solvers/beam.py without the fluid discretisation (exact fluid traction as the load):
+    """channel/beam.py without the fluid discretisation (exact fluid traction as the load):
     nodal displacements converge at order ~4 at large amplitude, and in the linear regime
     (tiny amplitude) slopes too.  At large amplitude the axial slope dofs converge only at
     order ~2 (measured 4.1e-4 at n = 64, proportional to c_kappa and to the amplitude

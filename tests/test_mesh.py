@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from solvers.mesh import LEVELS, channel_mesh
+from channel.mesh import LEVELS, channel_mesh
 
 
 def test_level_sizes():

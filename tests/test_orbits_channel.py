@@ -26,8 +26,10 @@ def test_orbit_command_arguments_and_validation():
     assert (args.re, args.c_lambda, args.branch, args.from_hopf, args.continue_to, args.steps,
             args.mesh, args.out) == (430.0, 100.0, "lower", True, 450.0, 80, "coarse", "o.npz")
     assert args.run is run_orbit
+    assert (args.multipliers, args.multiplier_radius) == (12, 0.5)       # issue 11: 6 hid a crossing
     for bad in (["--steps", "5"], ["--amplitude", "0"], ["--continue-to", "-1"], ["--ds", "0"], ["--omega", "-2"],
-                ["--orbit-index", "0"], ["--orbit-index", "-1", "--from-orbit", "o.npz"]):
+                ["--orbit-index", "0"], ["--orbit-index", "-1", "--from-orbit", "o.npz"],
+                ["--multipliers", "1"], ["--multiplier-radius", "1"], ["--multiplier-radius", "-0.5"]):
         a = parser().parse_args(["orbit", "--re", "430", "--c-lambda", "100", *bad])
         with pytest.raises(ParameterError, match=bad[0][2:]):
             run_orbit(a)
@@ -194,6 +196,8 @@ def test_hopf_eigenvalue_choice():
     assert l == lam[3] and h.omega == 2.67 and h.phi[3] == 1 and h.p == 483.0
     with pytest.raises(ValueError, match="omega"):
         hopf_point_from_spectrum(np.zeros(6), 483.0, sp, omega=0)
+    with pytest.raises(ValueError, match="band"):           # 2.67 is not "near" 2.0: another mode
+        hopf_point_from_spectrum(np.zeros(6), 483.0, sp, omega=2.0)
     with pytest.raises(ValueError, match="no complex eigenvalue"):
         hopf_point_from_spectrum(np.zeros(6), 483.0, SimpleNamespace(eigenvalues=lam[:1].real,
                                                                     eigenvectors=np.eye(1)))

@@ -152,9 +152,9 @@ def test_subcritical_unstable_cycle_found_by_newton_not_by_time_stepping():
     assert abs(np.log2(e[0] / e[1]) - 2) < 0.15
     # time stepping from just outside the unstable cycle leaves it for the stable one
     class Clock:
-        def residual(self, U, Udot): return model.residual(U, Udot, mu)
-        def jacobian(self, U, Udot): return model.jacobian(U, Udot, mu)
-        def mass(self, U): return model.mass(U, mu)
+        def residual(self, U, Udot, p=None): return model.residual(U, Udot, mu)
+        def jacobian(self, U, Udot, p=None): return model.jacobian(U, Udot, mu)
+        def mass(self, U, p=None): return model.mass(U, mu)
     run = integrate(Clock(), orbit.U0 * (1 + 1e-3), t_end=8 * T_small, dt=T_small / 160)
     r_end = np.hypot(*run.U)
     print("time stepping from 1.001 x the unstable cycle ends at r", r_end, "stable cycle r", np.sqrt(q_big))

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from solvers.orbit_family import continue_orbits, crossing_value
-from solvers.orbits import solve_orbit
+from solvers.orbit_family import continue_orbits, crossing_value, cycle_from_period_doubling, locate_crossing
+from solvers.orbits import Trajectory, solve_orbit
 
 A = B = 0.2
 
@@ -100,3 +100,52 @@ def test_rossler_period_doubling_against_independent_shooting():
     print("errors", e1, e2, "ratio", e1 / e2, "Richardson error", richardson - c_ref)
     assert 3.3 < e1 / e2 < 4.7 and e2 < 0.01
     assert abs(richardson - c_ref) < 0.1 * e2
+
+
+def test_branch_switching_at_the_period_doubling():
+    """The period-2 branch from the located PD orbit along its Floquet vector w (M w = -w):
+    cycle_from_period_doubling solves the doubled map Phi o Phi (repeats = 2) with the
+    amplitude <U0' - U_PD, w> = A fixed.  The PD orbit is an exact fixed point of Phi o Phi, so
+    the pitchfork is perfect and the law p - p_0 = a A^2 from A, A/2 puts p_0 at the located
+    crossing up to O(A^3) (the base orbit moves with p, so the amplitude along w has an A^2
+    part; 8 times smaller at half A) -- a broken pitchfork would leave an O(1) gap in A.  Independent answer: the period-2
+    cycle at c = 2.9 by DOP853 shooting (period about 2 x 5.77, stable: the nontrivial
+    multipliers inside the unit circle, unlike the period-1 cycle traversed twice, whose
+    mu^2 > 1); the BDF2 period-2 cycle's period converges to it at order 2."""
+    model = Rossler()
+    ua, Ta, _ = shoot(model, np.array([-4.0, 0.0, 0.03]), 5.8, 2.8)
+    ub, Tb, _ = shoot(model, ua, Ta, 2.87)
+    errors, ref = [], None
+    for N in (80, 160):
+        a, b = solve_orbit(model, ua, Ta, 2.8, N), solve_orbit(model, ub, Tb, 2.87, N)
+        p_pd, pd = locate_crossing(model, a, b, "period_doubling")
+        start = cycle_from_period_doubling(model, pd, 0.1)
+        o = start.orbit
+        assert abs(start.multiplier + 1) < 1e-9 and o.trajectory.repeats == 2
+        w = start.floquet_vector                                   # M w = -w for the N-step map
+        assert np.max(np.abs(Trajectory(model, pd.U0, pd.T, pd.p, N).tangent(w) + w)) < 1e-8
+        assert start.law > 0 and o.p > p_pd and abs(o.T - 2 * pd.T) < 0.01 * pd.T   # supercritical
+        shift = np.max(np.abs(o.states[:N + 2] - o.states[N + 2:2 * N + 4]))   # U(t + T_PD) - U(t)
+        assert shift > 0.1                                                      # period 2, not 1
+        if N == 80:
+            half = cycle_from_period_doubling(model, pd, 0.05)
+            e1, e2 = abs(start.pd_estimate - p_pd), abs(half.pd_estimate - p_pd)
+            print(f"p_0 - p_PD: {e1:.3e} (A = 0.1), {e2:.3e} (A = 0.05), ratio {e1 / e2:.2f}")
+            assert e1 < 1e-3 and 5 < e1 / e2 < 17       # O(A^3) to O(A^4): the quadratic law is exact
+        # the period-2 cycle at c = 2.9, from the start scaled to the law's amplitude there
+        A = np.sqrt((2.9 - start.pd_estimate) / start.law)
+        q = solve_orbit(model, pd.U0 + (A / 0.1) * (o.U0 - pd.U0), o.T, 2.9, N, repeats=2)
+        if ref is None:
+            U = q.states
+            i = next(j for j in range(len(U) - 1) if U[j, 1] > 0 >= U[j + 1, 1])
+            ref = shoot(model, U[i], q.T, 2.9)
+            assert np.max(np.abs(np.sort(np.abs(ref[2]))[:2])) < 0.9          # stable period 2
+            assert np.max(np.abs(flow(model, ref[0], ref[1] / 2, 2.9)[0] - ref[0])) > 0.1   # not period 1
+        mu = np.sort(np.abs(q.multipliers))
+        errors.append(abs(q.T - ref[1]))
+        print(f"N={N}: PD at c = {p_pd:.8f}, start at c = {o.p:.6f} (A = 0.1), law a = {start.law:.4f}, "
+              f"T-shift {shift:.3f}; at c = 2.9 T = {q.T:.8f} (reference {ref[1]:.8f}), |mu| {mu} "
+              f"(reference {np.sort(np.abs(ref[2]))})")
+        assert q.converged and abs(mu[-2] - np.sort(np.abs(ref[2]))[1]) < 0.1
+    print("period errors", errors, "ratio", errors[0] / errors[1])
+    assert 3.5 < errors[0] / errors[1] < 4.6 and errors[1] < 0.01

@@ -24,7 +24,7 @@ def test_poiseuille_solves_the_parallel_outlet_exactly(coarse):
     m = coarse.model
     U = m.poiseuille_state(100.0)
     for outlet, expect_zero in (("parallel", True), ("traction-free", False)):
-        R = m.residual(U, make_parameters(re=100.0, c_lambda=1e10, outlet=outlet))
+        R = m.residual(U, None, make_parameters(re=100.0, c_lambda=1e10, outlet=outlet))
         fluid = np.concatenate([m.row_blocks[k] for k in ("momentum", "no-slip", "continuity")])
         worst = float(np.max(np.abs(R[fluid])))
         if expect_zero:

@@ -14,9 +14,10 @@ import pytest
 import scipy.linalg as sla
 
 from solvers.eigen import eigs_near
-from solvers.mesh import channel_mesh
-from solvers.model import FluidBeamModel, ModelParameters
-from solvers.steady import first_steady_state
+from channel.mesh import channel_mesh
+from channel.model import FluidBeamModel
+from channel.parameters import ModelParameters
+from channel.steady import first_steady_state
 
 AGREE = 1e-8
 # targets in the upper left part of the disc (conjugates are added; QZ has nothing right of
@@ -32,7 +33,7 @@ def pencil():
     par = ModelParameters(re=30.0, c_lambda=1600.0)
     U = first_steady_state(model, par)[0].x
     q = model.split(U)[2]
-    A, M = -model.jacobian(U, par), model.mass(U)
+    A, M = -model.jacobian(U, None, par), model.mass(U)
     alpha, beta = sla.eig(A.toarray(), M.toarray(), homogeneous_eigvals=True)[0]
     # finite: |beta| / |alpha| is 0 to round-off (~1e-17) for the infinite ones, > 1e-5 otherwise
     finite = np.abs(beta) > 1e-8 * np.abs(alpha)

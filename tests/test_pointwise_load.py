@@ -1,5 +1,5 @@
 """The beam load from the pointwise fluid stress (FluidBeamModel(..., load="pointwise"),
-solvers/wall.py PointwiseTraction), a study variant of benchmarks/dynamics_sensitivity.py.
+channel/effects/pointwise_load.py), a study variant of benchmarks/dynamics_sensitivity.py.
 
 Taylor tests of its Jacobian (the load alone: the pointwise model's beam rows minus the
 reaction model's, whose Jacobian tests/test_jacobians.py guards; fluid, wall and frozen-
@@ -11,8 +11,8 @@ import pytest
 
 from bifurc.channel import Channel
 from conftest import smooth_beam_mode
-from solvers.model import FluidBeamModel
-from solvers.steady import solve_steady
+from channel.model import FluidBeamModel
+from channel.steady import solve_steady
 from taylor import ratios, taylor_remainders
 
 
@@ -41,10 +41,10 @@ def state(coarse, steady_state):
 
 def load_difference(pointwise, reaction, par, Udot=None, geometry=None):
     b = pointwise.b_slice
-    f = lambda X: (pointwise.residual(X, par, Udot, geometry=geometry)[b]
-                   - reaction.residual(X, par, Udot, geometry=geometry)[b])
-    J = lambda X: (pointwise.jacobian(X, par, Udot, geometry=geometry)[b]
-                   - reaction.jacobian(X, par, Udot, geometry=geometry)[b])
+    f = lambda X: (pointwise.residual(X, Udot, par, geometry=geometry)[b]
+                   - reaction.residual(X, Udot, par, geometry=geometry)[b])
+    J = lambda X: (pointwise.jacobian(X, Udot, par, geometry=geometry)[b]
+                   - reaction.jacobian(X, Udot, par, geometry=geometry)[b])
     return f, J
 
 
@@ -73,8 +73,8 @@ def test_pointwise_load_jacobian_taylor_with_frozen_geometry(pointwise, coarse, 
 
 def test_pointwise_dparam_re_taylor(pointwise, state):
     par, U, *_ = state
-    R = lambda re: pointwise.residual(U, par.replace(re=re))
-    dR = pointwise.dparam(U, par, "re")
+    R = lambda re: pointwise.residual(U, None, par.replace(re=re))
+    dR = pointwise.dparam(U, None, par, "re")
     rem = [np.linalg.norm(R(par.re + e) - R(par.re) - e * dR) for e in (1.0, 0.5, 0.25)]
     print(rem, ratios(rem))
     assert min(ratios(rem)) > 3.5
@@ -96,10 +96,10 @@ def test_pointwise_load_is_close_to_the_reaction_at_a_steady_state(pointwise, st
     """At the reaction model's steady state the pointwise beam rows are small compared with
     the load itself (discretisation difference), the fluid rows unchanged."""
     base = steady_state("coarse", 100.0)
-    R = pointwise.residual(base.U, base.par)
+    R = pointwise.residual(base.U, None, base.par)
     b = pointwise.b_slice
-    lp, lv = pointwise.traction.loads(*pointwise.split(base.U)[:2],
-                                      (pointwise.S @ pointwise.split(base.U)[2]).reshape(2, -1))
+    lp, lv = pointwise.effects["pointwise_load"].traction.loads(*pointwise.split(base.U)[:2],
+                                                                (pointwise.S @ pointwise.split(base.U)[2]).reshape(2, -1))
     load = np.max(np.abs(pointwise.Tb @ (lp + lv / base.par.re).reshape(-1)))
     print("max beam row", np.max(np.abs(R[b])), "max load", load)
     assert np.max(np.abs(R[:b.start])) < 1e-12

@@ -13,10 +13,10 @@ round-off.
 """
 import numpy as np
 import pytest
-from skfem import ElementTriP2, FacetBasis, LinearForm
 
-from solvers.model import ModelParameters
+from channel.parameters import ModelParameters
 from solvers.newton import newton
+from bifurc.parallel_outflow import outlet_shear_load
 
 RE = 200.0
 
@@ -25,29 +25,11 @@ def fluid_rows(model):
     return np.concatenate([model.row_blocks[k] for k in ("momentum", "no-slip", "continuity")])
 
 
-def outlet_shear_load(ch, re):
-    """The reduced-row vector of int (1/Re) 6 (1 - 2y) v2 dy over the outlet."""
-    model, m = ch.model, ch.cmesh.mesh
-    x_out = ch.cmesh.L + ch.cmesh.Ld
-    fb = FacetBasis(m, ElementTriP2(), facets=m.facets_satisfying(lambda x: np.abs(x[0] - x_out) < 1e-9),
-                    intorder=6)
-
-    @LinearForm
-    def shear(v, w):
-        return 6 * (1 - 2 * w.x[1]) / re * v
-
-    full = np.zeros(2 * model.nV)
-    full[model.nV:] = shear.assemble(fb)
-    out = np.zeros(model.n)
-    out[:model.n_vel] = full[model.vel_free]
-    return out
-
-
 def test_poiseuille_satisfies_the_discrete_equations(coarse):
     model = coarse.model
     par = ModelParameters(re=RE, outlet="traction-free")
     U = model.poiseuille_state(RE)
-    R = model.residual(U, par)
+    R = model.residual(U, None, par)
     rows = fluid_rows(model)
     load = outlet_shear_load(coarse, RE)
     assert np.max(np.abs(load)) > 1e-4                    # the outlet shear is not small
@@ -76,8 +58,8 @@ def rigid_solution(ch, re):
         U[cols] = x
         return U
 
-    res = newton(lambda x: model.residual(full(x), par)[cols],
-                 lambda x: model.jacobian(full(x), par)[cols][:, cols],
+    res = newton(lambda x: model.residual(full(x), None, par)[cols],
+                 lambda x: model.jacobian(full(x), None, par)[cols][:, cols],
                  model.poiseuille_state(re)[cols], tol=1e-12)
     return full(res.x), par
 

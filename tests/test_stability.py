@@ -230,3 +230,32 @@ def test_channel_leading_eigenvalues_pinned(coarse, steady_state):
     assert pairs[0] == pytest.approx(-0.050853 + 0.127826j, abs=2e-6)
     assert pairs[1] == pytest.approx(-0.097193 + 1.365145j, abs=2e-6)
     assert s.stable and np.all(s.residuals < 1e-8)
+
+
+def test_a_crossing_that_is_not_located_is_still_reported(tmp_path):
+    """When the location fails (here no eigenvalue is found near the tracked one inside the step), the
+    three crossings of one step are kept as crossing_not_located events with their brackets
+    and eigenvalues, survive a save/load round trip and reach the branch summary: a change of
+    the unstable count is never silent."""
+    from bifurc.branches import branch_summary
+    from continuation import Branch
+
+    class LostEigenvalue(CrossingMonitor):
+        def _eigenvalue_near(self, u, p, mu_guess):
+            return None, None
+
+    exact = [(1.00, 0.7, 1.0), (1.05, 1.3, 1.0), (1.12, 2.1, -1.0)]
+    pb = CrossingPairs(exact)
+    cache = SpectrumCache(pb, nev=4, band=(3.0, 4), backend="arpack")
+    monitor = LostEigenvalue(cache, (np.zeros(pb.N), 0.8), tol=1e-10)
+    prm = ContinuationParameters(method="natural", ds=0.5, ds_max=0.5, p_max=1.6, max_steps=10,
+                                 detect_folds=False, save_path=str(tmp_path / "b.npz"))
+    branch = continuation(pb, np.zeros(pb.N), 0.8, prm, callback=monitor)
+    missed = [s for s in Branch.load(str(tmp_path / "b.npz")).special_points if s.name == "crossing_not_located"]
+    assert monitor.located == 0 and monitor.failed == 3 and len(missed) == 3
+    for s in missed:
+        assert s.data["bracket"] == [0.8, 1.3] and s.data["kind_expected"] == "hopf"
+    assert sorted(round(s.data["mu_b"][1], 6) for s in missed) == [0.7, 1.3, 2.1]
+    assert sorted(s.data["stability"] for s in missed) == ["gained", "lost", "lost"]
+    rows = [r for r in branch_summary(branch)["special_points"] if r["kind"] == "crossing_not_located"]
+    assert len(rows) == 3

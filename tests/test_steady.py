@@ -55,7 +55,7 @@ def test_observables_converge_on_all_levels(steady_state):
     """y_min, y_max and p_mid at Re in {50, 150, 200} on coarse, medium and fine: the
     differences between successive levels must shrink (reported with the observed order,
     computed with the beam element size h = L / n_beam as the mesh size)."""
-    from solvers.mesh import LEVELS
+    from channel.mesh import LEVELS
     levels = ("coarse", "medium", "fine")
     hs = np.array([5.0 / LEVELS[lv][1] for lv in levels])
     imb = [abs(steady_state(lv, 150.0).energy["imbalance"]) for lv in levels]
@@ -83,7 +83,7 @@ def observed_order(h, v):
 
 def test_newton_failure_reports_history(coarse):
     from solvers.newton import NewtonError
-    from solvers.steady import solve_steady
+    from channel.steady import solve_steady
     model = coarse.model
     par = make_parameters(re=200.0)
     with pytest.raises(NewtonError) as err:
@@ -98,12 +98,12 @@ def test_newton_failure_reports_history(coarse):
 def test_soft_wall_reached_past_its_limit_points(coarse):
     """c_lambda = 10 (issue: steady states for c_lambda in [10, 1e12]).  At the usual start,
     Re = 50, the soft wall inflates (y_max 3.6 at c_lambda 15) until the parameter path
-    stalls near c_lambda 14.9; the second route takes the path at solvers.steady.FLAT_RE,
+    stalls near c_lambda 14.9; the second route takes the path at channel.steady.FLAT_RE,
     where the wall is nearly flat, and the trace in Re from there passes every limit point
     (six on coarse, measured: 210.748, 204.244, 207.078, 207.033, 207.657, 207.384) to
     Re = 300.  Checks: converged, a collapsed but open wall (0 < y_min < 0.6) and the
     consistent energy budget closing."""
-    from solvers.steady import FLAT_RE
+    from channel.steady import FLAT_RE
     st = coarse.steady(make_parameters(re=300.0, c_lambda=10.0))
     assert st.newton["start_re"] == FLAT_RE and st.newton["residual"] < 1e-11
     assert len(st.newton["folds_passed"]) >= 2 and len(st.newton["folds_passed"]) % 2 == 0

@@ -33,13 +33,13 @@ class ConstrainedOscillator:
         self.mu = -c / 2 + 1j * np.sqrt(kk - c * c / 4)      # eigenvalue of the pencil
         self.v = np.array([1.0, self.mu, a])                  # its eigenvector
 
-    def residual(self, U, Udot):
+    def residual(self, U, Udot, p=None):
         return self.B @ Udot + self.J @ U
 
-    def jacobian(self, U, Udot):
+    def jacobian(self, U, Udot, p=None):
         return self.J
 
-    def mass(self, U):
+    def mass(self, U, p=None):
         return self.B
 
     def observe(self, t, U, Udot):
@@ -125,17 +125,17 @@ def test_lagged_geometry_jacobian_taylor(coarse, steady_state):
     dU[:nf] = rng.standard_normal(nf)
     dU += smooth_beam_mode(model, 1.0, k=3)
     par = base.par
-    J = model.jacobian(U, par, Udot, geometry=G)
-    f = lambda X: model.residual(X, par, Udot, geometry=G)
+    J = model.jacobian(U, Udot, par, geometry=G)
+    f = lambda X: model.residual(X, Udot, par, geometry=G)
     eps, rem = taylor_remainders(f, U, dU, J @ dU, eps0=1e-2)
     print("lagged Taylor remainders", rem, ratios(rem))
     assert min(ratios(rem)[-2:]) > 3.5
     # the frozen geometry really is used: R differs from the unfrozen one, and with
     # geometry = U it is the model's residual to round-off
-    R0 = model.residual(U, par, Udot)
+    R0 = model.residual(U, Udot, par)
     assert np.max(np.abs(f(U) - R0)) > 1e-3
-    assert np.max(np.abs(model.residual(U, par, Udot, geometry=U) - R0)) < 1e-12 * np.max(np.abs(R0))
+    assert np.max(np.abs(model.residual(U, Udot, par, geometry=U) - R0)) < 1e-12 * np.max(np.abs(R0))
     B = model.mass(U, par, geometry=G)
-    Bd = lambda X: model.residual(U, par, X, geometry=G)
+    Bd = lambda X: model.residual(U, X, par, geometry=G)
     eps, rem = taylor_remainders(Bd, Udot, dU, B @ dU, eps0=1e-2)
     assert max(rem) < 1e-10 * np.linalg.norm(B @ dU)          # R is affine in Udot

@@ -26,13 +26,13 @@ class Oscillator:
         self.K = sp.csr_matrix(np.array([[0.0, -1.0], [w * w, 2 * zeta * w]]))
         self.wd = w * np.sqrt(1 - zeta ** 2)
 
-    def residual(self, U, Udot):
+    def residual(self, U, Udot, p=None):
         return Udot + self.K @ U
 
-    def jacobian(self, U, Udot):
+    def jacobian(self, U, Udot, p=None):
         return self.K
 
-    def mass(self, U):
+    def mass(self, U, p=None):
         return sp.identity(2, format="csr")
 
     def observe(self, t, U, Udot):
@@ -116,16 +116,16 @@ class Index1:
     def dg(self, t):
         return self.d2x(t) + self.dx(t) - 2 * self.x(t) * self.dx(t)
 
-    def residual(self, U, Udot):
+    def residual(self, U, Udot, p=None):
         x, z, u, tau = U
         return np.array([Udot[0] + x - z, z - x * x - self.g(tau), u - Udot[0], Udot[3] - 1.0])
 
-    def jacobian(self, U, Udot):
+    def jacobian(self, U, Udot, p=None):
         x, z, u, tau = U
         return sp.csr_matrix(np.array([[1.0, -1, 0, 0], [-2 * x, 1, 0, -self.dg(tau)],
                                        [0, 0, 1, 0], [0, 0, 0, 0]]))
 
-    def mass(self, U):
+    def mass(self, U, p=None):
         return sp.csr_matrix(np.array([[1.0, 0, 0, 0], [0, 0, 0, 0], [-1, 0, 0, 0], [0, 0, 0, 1]]))
 
     def observe(self, t, U, Udot):
@@ -178,19 +178,19 @@ class Stokes:
     def f(self, t, d=0):
         return self.M @ self.u(t, d + 1) + self.K @ self.u(t, d) + self.G @ self.p(t, d)
 
-    def residual(self, U, Udot):
+    def residual(self, U, Udot, p=None):
         u, p, tau = U[:self.nu], U[self.nu:-1], U[-1]
         return np.concatenate([self.M @ Udot[:self.nu] + self.K @ u + self.G @ p - self.f(tau),
                                self.G.T @ u, [Udot[-1] - 1]])
 
-    def jacobian(self, U, Udot):
+    def jacobian(self, U, Udot, p=None):
         n = len(U)
         J = np.zeros((n, n))
         J[:self.nu, :self.nu], J[:self.nu, self.nu:-1] = self.K, self.G
         J[self.nu:-1, :self.nu], J[:self.nu, -1] = self.G.T, -self.f(U[-1], 1)
         return sp.csr_matrix(J)
 
-    def mass(self, U):
+    def mass(self, U, p=None):
         return sp.csr_matrix(self.B)
 
     def observe(self, t, U, Udot):
@@ -238,18 +238,18 @@ class NonlinearMass:
         y, dy, d2y = self.y(t), self.y(t, 1), self.y(t, 2)
         return 2 * y * dy * dy + (1 + y ** 2) * d2y + self.K @ dy + y ** 2 * dy
 
-    def residual(self, U, Udot):
+    def residual(self, U, Udot, p=None):
         y, tau = U[:3], U[3]
         return np.append((1 + y ** 2) * Udot[:3] + self.K @ y + y ** 3 / 3 - self.f(tau), Udot[3] - 1)
 
-    def jacobian(self, U, Udot):
+    def jacobian(self, U, Udot, p=None):
         y = U[:3]
         J = np.zeros((4, 4))
         J[:3, :3] = self.K + np.diag(y ** 2 + (0 if self.drop_dB else 2 * y * Udot[:3]))
         J[:3, 3] = -self.df(U[3])
         return sp.csr_matrix(J)
 
-    def mass(self, U):
+    def mass(self, U, p=None):
         return sp.diags(np.append(1 + U[:3] ** 2, 1.0)).tocsr()
 
     def exact(self, t):
@@ -263,7 +263,7 @@ def test_iteration_matrix_taylor_test_includes_dB_term():
     U, Udot, dU, c = rng.standard_normal(4), rng.standard_normal(4), rng.standard_normal(4), 37.0
     for drop, expected in ((False, 4.0), (True, 2.0)):
         dae = NonlinearMass(drop_dB=drop)
-        A = iteration_matrix(dae, U, Udot, c)
+        A = iteration_matrix(dae, U, Udot, None, c)
         f = lambda x: dae.residual(x, Udot + c * (x - U))
         _, rem = taylor_remainders(f, U, dU, A @ dU, eps0=1e-2)
         print("drop_dB", drop, "remainder ratios", ratios(rem))
@@ -290,13 +290,13 @@ class SteadyDAE:
         self.K = sp.csr_matrix(rng.standard_normal((n, n)) + 4 * np.eye(n))
         self.b = np.append(np.ones(n - 1), 0.0)                  # the last row is algebraic
 
-    def residual(self, U, Udot):
+    def residual(self, U, Udot, p=None):
         return self.b * (1 + U ** 2) * Udot + self.K @ (U - self.U0) + (U - self.U0) ** 3
 
-    def jacobian(self, U, Udot):
+    def jacobian(self, U, Udot, p=None):
         return (self.K + sp.diags(2 * self.b * U * Udot + 3 * (U - self.U0) ** 2)).tocsr()
 
-    def mass(self, U):
+    def mass(self, U, p=None):
         return sp.diags(self.b * (1 + U ** 2)).tocsr()
 
 

@@ -8,7 +8,8 @@ import pytest
 import scipy.sparse as sp
 
 from solvers import linear
-from solvers.timestep import StepFailure, integrate
+from solvers.time_result import StepFailure
+from solvers.timestep import integrate
 
 
 class Brusselator:
@@ -26,19 +27,19 @@ class Brusselator:
     def initial(self):
         return np.concatenate([self.a + 0.5 * np.cos(np.pi * self.x), self.b / self.a + 0 * self.x])
 
-    def residual(self, U, Udot):
+    def residual(self, U, Udot, p=None):
         u, v = U[:self.N], U[self.N:]
         fu = self.a + u * u * v - (self.b + 1) * u + self.L @ u
         fv = self.b * u - u * u * v + self.L @ v
         return Udot - np.concatenate([fu, fv])
 
-    def jacobian(self, U, Udot):
+    def jacobian(self, U, Udot, p=None):
         u, v = U[:self.N], U[self.N:]
         J = sp.bmat([[sp.diags(2 * u * v - (self.b + 1)) + self.L, sp.diags(u * u)],
                      [sp.diags(self.b - 2 * u * v), sp.diags(-u * u) + self.L]])
         return (-J).tocsr()
 
-    def mass(self, U):
+    def mass(self, U, p=None):
         return sp.identity(2 * self.N, format="csr")
 
     def observe(self, t, U, Udot):
@@ -75,13 +76,13 @@ class FastSlow:
         self.k = k
         self.A = sp.csr_matrix(np.array([[k, -k], [0.0, 1.0]]))
 
-    def residual(self, U, Udot):
+    def residual(self, U, Udot, p=None):
         return Udot + self.A @ U
 
-    def jacobian(self, U, Udot):
+    def jacobian(self, U, Udot, p=None):
         return self.A
 
-    def mass(self, U):
+    def mass(self, U, p=None):
         return sp.identity(2, format="csr")
 
     def exact(self, t):
@@ -121,7 +122,7 @@ class Faulty:
         self.raise_at, self.error, self.calls = raise_at, error, 0
         self.jacobian, self.mass, self.observe = dae.jacobian, dae.mass, dae.observe
 
-    def residual(self, U, Udot):
+    def residual(self, U, Udot, p=None):
         self.calls += 1
         if self.calls == self.raise_at:
             raise self.error("interrupted inside the dae")
@@ -138,13 +139,13 @@ class Clocked:
     def initial(self):
         return np.append(self.b.initial(), 0.0)
 
-    def residual(self, U, Udot):
+    def residual(self, U, Udot, p=None):
         return np.append(self.b.residual(U[:-1], Udot[:-1]), Udot[-1] - 1)
 
-    def jacobian(self, U, Udot):
+    def jacobian(self, U, Udot, p=None):
         return sp.block_diag([self.b.jacobian(U[:-1], Udot[:-1]), sp.csr_matrix((1, 1))]).tocsr()
 
-    def mass(self, U):
+    def mass(self, U, p=None):
         return sp.identity(len(U), format="csr")
 
     def observe(self, t, U, Udot):

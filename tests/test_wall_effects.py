@@ -11,7 +11,7 @@ from bifurc.channel import Channel
 from bifurc.cycles import ChannelDAE
 from bifurc.params import ParameterError, make_parameters
 from conftest import smooth_beam_mode
-from solvers.beam import BeamElements, mass_matrix
+from channel.beam import BeamElements, mass_matrix
 from solvers.timestep import integrate
 from taylor import ratios, taylor_remainders
 
@@ -69,8 +69,8 @@ def test_hermite_mass_matrix_integrates_exactly():
 
 def test_dR_dU(state):
     model, par, U, Udot, dU = state
-    J = model.jacobian(U, par, Udot)
-    f = lambda x: model.residual(x, par, Udot)
+    J = model.jacobian(U, Udot, par)
+    f = lambda x: model.residual(x, Udot, par)
     for name in ("momentum", "continuity", "beam"):
         _, rem = taylor_remainders(f, U, dU, J @ dU, eps0=1e-3, halvings=4, rows=model.row_blocks[name])
         r = ratios(rem)
@@ -85,7 +85,7 @@ def test_dR_dU(state):
 def test_dR_dUdot_is_exact(state):
     model, par, U, Udot, dU = state
     B = model.mass(U, par)
-    f = lambda x: model.residual(U, par, x)
+    f = lambda x: model.residual(U, x, par)
     _, rem = taylor_remainders(f, Udot, dU, B @ dU, eps0=1e-1, halvings=3)
     change = np.linalg.norm(B @ dU) * 1e-1
     print("dR/dUdot", rem, change)
@@ -99,10 +99,10 @@ def test_dR_dwall_parameter(state, name):
     """R is linear in m and c_d: R(p + e) - R(p) - e dR/dp vanishes to round-off, and the
     derivative is not trivially zero."""
     model, par, U, Udot, dU = state
-    d = model.dparam(U, par, name, Udot)
-    R0 = model.residual(U, par, Udot)
+    d = model.dparam(U, Udot, par, name)
+    R0 = model.residual(U, Udot, par)
     e = 0.25
-    R1 = model.residual(U, par.replace(**{name: getattr(par, name) + e}), Udot)
+    R1 = model.residual(U, Udot, par.replace(**{name: getattr(par, name) + e}))
     print(name, np.linalg.norm(R1 - R0 - e * d), np.linalg.norm(e * d))
     assert np.linalg.norm(e * d) > 1e-3
     assert np.linalg.norm(R1 - R0 - e * d) < 1e-12 * np.linalg.norm(e * d)
@@ -121,9 +121,9 @@ def test_damping_alone_needs_no_new_unknowns(coarse, steady_state):
     b = model.b_slice
     assert rows.min() >= b.start and cols.min() >= b.start
     qdot = np.zeros(model.nb); qdot[model.beam_free] = Udot[b]
-    expected = model.Tb @ np.einsum("ekl,el->ek", C_WALL * model.wall.M, qdot[model.beam.dofs]).ravel()
+    expected = model.Tb @ np.einsum("ekl,el->ek", C_WALL * model.effects["wall_damping"].M, qdot[model.beam.dofs]).ravel()
     assert np.allclose(dB @ Udot, expected, rtol=1e-13, atol=1e-15)
-    assert np.array_equal(model.jacobian(U, par, Udot).data, model.jacobian(U, st.par, Udot).data)
+    assert np.array_equal(model.jacobian(U, Udot, par).data, model.jacobian(U, Udot, st.par).data)
 
 
 def test_defaults_leave_the_model_untouched(coarse, inertial, steady_state):
@@ -138,13 +138,13 @@ def test_defaults_leave_the_model_untouched(coarse, inertial, steady_state):
     U = st.U + smooth_beam_mode(plain, 0.02, k=2)
     Udot = 1e-2 * rng.standard_normal(plain.n)
     n0 = plain.n
-    R, J, B = plain.residual(U, par, Udot), plain.jacobian(U, par, Udot), plain.mass(U, par)
+    R, J, B = plain.residual(U, Udot, par), plain.jacobian(U, Udot, par), plain.mass(U, par)
     assert np.array_equal(B.toarray(), plain.mass(U).toarray())
     Ub, Udb = extend(big, U), extend(big, Udot)
-    assert np.array_equal(big.residual(Ub, par, Udb)[:n0], R)
-    assert np.array_equal(big.jacobian(Ub, par, Udb)[:n0, :n0].toarray(), J.toarray())
+    assert np.array_equal(big.residual(Ub, Udb, par)[:n0], R)
+    assert np.array_equal(big.jacobian(Ub, Udb, par)[:n0, :n0].toarray(), J.toarray())
     assert np.array_equal(big.mass(Ub, par)[:n0, :n0].toarray(), B.toarray())
-    assert big.jacobian(Ub, par, Udb)[:n0, n0:].count_nonzero() == 0 and big.mass(Ub, par)[:n0, n0:].count_nonzero() == 0
+    assert big.jacobian(Ub, Udb, par)[:n0, n0:].count_nonzero() == 0 and big.mass(Ub, par)[:n0, n0:].count_nonzero() == 0
 
 
 def test_parameters_are_validated(coarse):
@@ -156,7 +156,7 @@ def test_parameters_are_validated(coarse):
         make_parameters(wall_damping=float("nan"))
     U = coarse.model.zero_state()
     with pytest.raises(ValueError, match="wall_inertia=True"):
-        coarse.model.residual(U, make_parameters(wall_mass=0.1))
+        coarse.model.residual(U, None, make_parameters(wall_mass=0.1))
 
 
 class WallDAE(ChannelDAE):

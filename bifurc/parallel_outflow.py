@@ -2,8 +2,28 @@
 that explained the limit points of REFERENCE.md before the parallel outlet existed as a model
 option (benchmarks/outlet_experiment.py compares the two).  R(u, Re) - load / Re, load / Re being the discrete
 outlet shear traction int 6 (1 - 2y)/Re v2 dy of Poiseuille flow."""
-from bifurc.problem import ChannelProblem
-from test_poiseuille import outlet_shear_load
+import numpy as np
+from skfem import ElementTriP2, FacetBasis, LinearForm
+
+from .problem import ChannelProblem
+
+
+def outlet_shear_load(ch, re):
+    """The reduced-row vector of int (1/Re) 6 (1 - 2y) v2 dy over the outlet."""
+    model, m = ch.model, ch.cmesh.mesh
+    x_out = ch.cmesh.L + ch.cmesh.Ld
+    fb = FacetBasis(m, ElementTriP2(), facets=m.facets_satisfying(lambda x: np.abs(x[0] - x_out) < 1e-9),
+                    intorder=6)
+
+    @LinearForm
+    def shear(v, w):
+        return 6 * (1 - 2 * w.x[1]) / re * v
+
+    full = np.zeros(2 * model.nV)
+    full[model.nV:] = shear.assemble(fb)
+    out = np.zeros(model.n)
+    out[:model.n_vel] = full[model.vel_free]
+    return out
 
 
 class ParallelOutflow(ChannelProblem):
@@ -24,8 +44,8 @@ class ParallelOutflow(ChannelProblem):
 
 
 def parallel_outflow_folds(channel, re0=201.0, re1=202.8):
-    from bifurc.branches import continuation_parameters
-    from bifurc.params import make_parameters
+    from .branches import continuation_parameters
+    from .params import make_parameters
     from continuation import continuation
     from solvers.newton import newton
     par = make_parameters(re=re0, outlet="traction-free")

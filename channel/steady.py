@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .linear import factorize
-from .newton import NewtonError, newton
+from solvers.linear import factorize
+from solvers.newton import NewtonError, newton
 
 START_RE = 50.0   # the beam is inflated and taut there at the reference stiffnesses
 REFERENCE_START = {"c_lambda": 1600.0, "p_e": 1.95, "T": 0.0}   # Newton converges there at START_RE
@@ -24,7 +24,7 @@ def solve_steady(model, par, U0, **kw):
     """Newton for F(U; par) = 0 from U0; returns a NewtonResult (raises NewtonError)."""
     kw.setdefault("blocks", model.row_blocks)
     kw.setdefault("row_scaled", True)
-    return newton(lambda x: model.residual(x, par), lambda x: model.jacobian(x, par), U0, **kw)
+    return newton(lambda x: model.residual(x, None, par), lambda x: model.jacobian(x, None, par), U0, **kw)
 
 
 def _path(par0, par1):
@@ -64,13 +64,13 @@ def step_parameters(model, U, par0, par1, dt=0.25, dt_min=1e-4, max_steps=200, l
     step falls below dt_min (a fold on the way, or no solution)."""
     at, dpar = _path(par0, par1)
     t, steps, last = 0.0, 0, None
-    lu = factorize(model.jacobian(U, par0))
+    lu = factorize(model.jacobian(U, None, par0))
     while t < 1.0 - 1e-14:
         if steps >= max_steps:
             raise NewtonError(f"parameter stepping: {max_steps} steps without reaching the target", last)
         h = min(dt, 1.0 - t)
         # tangent: J dU/dt = -dR/dt at the current point
-        dR = sum(d * model.dparam(U, at(t), name) for name, d in dpar(t).items())
+        dR = sum(d * model.dparam(U, None, at(t), name) for name, d in dpar(t).items())
         dU = -lu.solve(dR)
         try:
             res = solve_steady(model, at(t + h), U + h * dU, max_iterations=8, **kw)
@@ -82,7 +82,7 @@ def step_parameters(model, U, par0, par1, dt=0.25, dt_min=1e-4, max_steps=200, l
                                   f"({at(t)}); step below {dt_min}", last) from None
             continue
         t, U, last, steps = t + h, res.x, res, steps + 1
-        lu = res.factorization if res.factorization is not None else factorize(model.jacobian(U, at(t)))
+        lu = res.factorization if res.factorization is not None else factorize(model.jacobian(U, None, at(t)))
         if log:
             log(f"  t = {t:.4f}  {', '.join(f'{k} = {getattr(at(t), k):.6g}' for k in dpar(t))}"
                 f"  ({res.iterations} Newton iterations)")

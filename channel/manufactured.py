@@ -29,10 +29,10 @@ Forcing (added to the model's rows by subtracting a vector S(t), `ForcedDAE`):
 - beam rows: -int (dF/dl + lambda q) . N_k dl, the residual of MODEL.md's strong beam
   equations (per law) with the exact fluid traction -sigma e2 and p_e, against the Hermite
   test functions N_k (it is the beam's virtual-work residual, derived independently of
-  solvers/beam.py);
+  channel/beam.py);
 - continuity and no-slip rows: none (div u = 0, u = dx_b/dt hold exactly).
 
-The exact solution itself (sympy, cached) is in tests/manufactured_exact.py; its names are
+The exact solution itself (sympy, cached) is in channel/manufactured_exact.py; its names are
 re-exported here.
 """
 from __future__ import annotations
@@ -41,11 +41,11 @@ import numpy as np
 import scipy.sparse as sp
 from skfem import ElementTriP2, FacetBasis, MeshTri
 
-from manufactured_exact import (ExactSolution, _beam_terms, beam_alone, beam_displacement,  # noqa: F401
+from channel.manufactured_exact import (ExactSolution, _beam_terms, beam_alone, beam_displacement,  # noqa: F401
                                 beam_source, fluid_fields, jets, pressure, spine_coordinates,
                                 stress_traction)
-from solvers import fluid as fl
-from solvers.mesh import ChannelMesh, channel_mesh
+from channel import fluid as fl
+from channel.mesh import ChannelMesh, channel_mesh
 
 
 def beam_dofs(sol: ExactSolution, model, t, derivative=0):
@@ -156,7 +156,7 @@ class Forcing:
 
 
 class ForcedDAE:
-    """residual(U, Udot) = model.residual(U, par, Udot) - S(t), for solvers.timestep.integrate
+    """residual(U, Udot) = model.residual(U, Udot, par) - S(t), for solvers.timestep.integrate
     (its at_time hook sets t before each step)."""
 
     def __init__(self, model, par, sol: ExactSolution):
@@ -167,18 +167,18 @@ class ForcedDAE:
     def at_time(self, t):
         self.t, self.S = t, self.forcing(t)
 
-    def residual(self, U, Udot):
-        return self.model.residual(U, self.par, Udot) - self.S
+    def residual(self, U, Udot, p=None):
+        return self.model.residual(U, Udot, self.par) - self.S
 
-    def jacobian(self, U, Udot):
-        return self.model.jacobian(U, self.par, Udot)
+    def jacobian(self, U, Udot, p=None):
+        return self.model.jacobian(U, Udot, self.par)
 
-    def mass(self, U):
+    def mass(self, U, p=None):
         return self.model.mass(U)
 
-    def iteration_matrix(self, U, Udot, c):
+    def iteration_matrix(self, U, Udot, p, c):
         m = self.model
-        return m.scatter.matrix(m.jacobian_data(U, self.par, Udot) + c * m.mass_data(U))
+        return m.scatter.matrix(m.jacobian_data(U, Udot, self.par) + c * m.mass_data(U))
 
 
 # ------------------------------------------------------------------ exact vectors and errors
@@ -240,7 +240,7 @@ def orders(values, sizes):
 
 
 def uniform_channel_mesh(n, Lu=1.0, L=1.0, Ld=1.0):
-    """The production channel mesh topology (solvers.mesh.channel_mesh with counts
+    """The production channel mesh topology (channel.mesh.channel_mesh with counts
     n (Lu, L, Ld, 1)) with uniformly spaced grid lines, spacing 1/n: a geometrically
     similar refinement family (the production grading changes its growth with the counts)."""
     counts = tuple(int(round(n * c)) for c in (Lu, L, Ld, 1.0))

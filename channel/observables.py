@@ -54,7 +54,7 @@ class Observer:
         """y_min, y_max, p_mid, p_upstream, p_beam_start, p_beam_end (floats)."""
         model = self.model
         _, p, q = model.split(U)
-        out = dict(zip(("y_min", "y_max"), wall_extremes(model.beam, q)))
+        out = dict(zip(("y_min", "y_max"), wall_extremes(model.beam, q) if model.elastic else (1.0, 1.0)))
         out.update({k: float(p[i]) for k, i in self.p_nodes.items()})
         return out
 
@@ -80,8 +80,9 @@ class Observer:
         from .beam import stored_energies
         out = {"E_K": E_K}
         if par.wall_mass:
-            out["E_wall"] = model.wall.kinetic_energy(U, par)
-        out.update(stored_energies(model.beam, q[model.beam.dofs], par.T, par.c_lambda, par.ck, par.p_e))
+            out["E_wall"] = model.effects["wall_inertia"].kinetic_energy(model, U, par)
+        if model.elastic:
+            out.update(stored_energies(model.beam, q[model.beam.dofs], par.T, par.c_lambda, par.ck, par.p_e))
         return out
 
     def energy(self, U, par, Udot=None):
@@ -99,10 +100,10 @@ class Observer:
         F = sec["inlet"][1] - sec["outlet"][1]
         states, *_ = model._fluid_states(U, Udot)
         D = F_vol = K = 0.0
-        w_nodes = None if Udot is None else (model.S @ model.split(U, Udot)[4]).reshape(2, model.nV)
+        w_nodes = None if Udot is None or not model.elastic else (model.S @ model.split(U, Udot)[4]).reshape(2, model.nV)
         for name, s in states.items():
             D += np.sum(s.W * np.einsum("eqij,eqij->eq", s.S, s.L)) / par.re
-            adv = np.einsum("eqij,eqj->eqi", s.L, s.c)
+            adv = np.einsum("eqij,eqj->eqi", s.L, s.u if s.w is None else s.u - s.w)
             uu = np.einsum("eqi,eqi->eq", s.u, s.u)
             F_vol -= np.sum(s.W * np.einsum("eqi,eqi->eq", adv, s.u))
             if Udot is not None:
@@ -112,7 +113,7 @@ class Observer:
                     div_w = sum(np.einsum("ea,eqa->eq", w_nodes[i][vd], s.g[..., i]) for i in (0, 1))
                     F_vol += np.sum(s.W * div_w * uu) / 2
                     K += np.sum(s.W * div_w * uu) / 2
-        r_full = model.full_momentum_residual(U, par, Udot)
+        r_full = model.full_momentum_residual(U, Udot, par)
         inlet = np.concatenate([model.inlet_nodes, model.nV + model.inlet_nodes])
         P_r = float(r_full[inlet] @ model.u_inlet.ravel()[inlet])
         W_out = model.outlet_work(U, par)
@@ -121,15 +122,20 @@ class Observer:
                "imbalance": (P + F - D) / D,
                "imbalance_consistent": (P_r + F_vol + W_out - D) / D}
         if Udot is not None:
-            from .beam import internal_forces, pressure_load
-            *_, qdot = model.split(U, Udot)
-            ql = q[model.beam.dofs]
-            f = internal_forces(model.beam, ql, par.law, jacobian=False)
-            rate = lambda v: float(np.sum(v * qdot[model.beam.dofs]))
-            Uk = par.ck * rate(f["kap"])
-            Ul = par.T * rate(f["T"]) + par.c_lambda * rate(f["lam"])
-            Pe = -par.p_e * rate(pressure_load(model.beam, ql, jacobian=False))
-            K_w, D_w = model.wall.budget_terms(Udot, par, qdot)
+            Uk = Ul = Pe = K_w = D_w = 0.0
+            if model.elastic:
+                from .beam import internal_forces, pressure_load
+                *_, qdot = model.split(U, Udot)
+                ql = q[model.beam.dofs]
+                f = internal_forces(model.beam, ql, par.law, jacobian=False)
+                rate = lambda v: float(np.sum(v * qdot[model.beam.dofs]))
+                Uk = par.ck * rate(f["kap"])
+                Ul = par.T * rate(f["T"]) + par.c_lambda * rate(f["lam"])
+                Pe = -par.p_e * rate(pressure_load(model.beam, ql, jacobian=False))
+                if par.wall_mass:
+                    K_w = model.effects["wall_inertia"].kinetic_rate(model, Udot, par, qdot)
+                if par.wall_damping:
+                    D_w = model.effects["wall_damping"].dissipation(model, par, qdot)
             out.update(K=float(K), U_kappa=Uk, U_lambda=Ul, P_e=Pe, K_wall=K_w, D_wall=D_w,
                        imbalance_consistent=(P_r + F_vol + W_out + Pe - K - D - Uk - Ul
                                              - K_w - D_w) / D)

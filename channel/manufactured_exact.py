@@ -1,4 +1,4 @@
-"""The exact solution of the manufactured-solution study (tests/manufactured.py has the
+"""The exact solution of the manufactured-solution study (channel/manufactured.py has the
 forcing assembly on the model, the errors and the DAE wrapper; its docstring describes the
 solution).  Symbolic work with sympy, cached per solution; fields evaluated from "jets"
 (values of dx, dy, P, s, B and their derivatives in xi and t at the points), so that the
@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import sympy as sy
 
-from solvers import beam as bm
+from channel import beam as bm
 
 _xi, _eta, _t, _l = sy.symbols("xi eta t l", real=True)
 _FUNCS = ("dx", "dy", "P", "s")
@@ -275,7 +275,7 @@ def beam_source(el, par, sol: ExactSolution, t, split=False):
 
 
 def beam_alone(n, par, sol: ExactSolution, t=0.0, tol=1e-14):
-    """The beam without the fluid discretisation: solvers/beam.py's virtual work on n
+    """The beam without the fluid discretisation: channel/beam.py's virtual work on n
     uniform Hermite elements, loaded by the exact fluid traction (moved to the right-hand
     side), Newton on dense matrices.  Returns (discrete, exact) full Hermite dof vectors."""
     el = bm.BeamElements(np.linspace(0.0, sol.L, n + 1))

@@ -1,0 +1,266 @@
+"""The scene commands and their printed tables.
+
+`bifurc run SCENE.toml [--dry-run] [--store DIR] [--out DIR] [--mesh L] [--json F]`: the
+stages of the scene (bifurc.scenes), run or reused, a table of each result, and a table of
+the stages (run or reused, key, wall time); the results are copied into --out.
+
+`bifurc paper [--out DIR] [--mesh L] [--store DIR]`: the original work's main figures as
+far as our model gives them, i.e. the scenes scenes/c1600_diagram.toml and
+scenes/c500_diagram.toml (bifurcation diagrams with stability and energy tables), run
+through bifurc.scenes (stored stages reused), their figures and tables copied into one
+folder with report.md: our values beside the published ones of REFERENCE.md.  All
+quantities dimensionless."""
+from __future__ import annotations
+
+import math
+import os
+import time
+from pathlib import Path
+
+from .scenes import DEFAULT_STORE
+
+SCENES_DIR = Path(__file__).resolve().parent.parent / "scenes"
+PAPER_SCENES = ("c1600_diagram", "c500_diagram")
+
+# Published values (REFERENCE.md, "c_lambda = 1600"): fine mesh of 36 657 triangles; the
+# Hopf values are brackets from time stepping, not eigenvalues.
+PUBLISHED_1600 = {"upper limit point Re": 202.316, "lower limit point Re": 201.834,
+                  "upper-branch Hopf Re": 192.2, "lower-branch Hopf Re": 212.65}
+# REFERENCE.md, "What our converged model gives": our converged folds with the parallel
+# outlet (coarse to fine within 2e-5) and the c_lambda = 500 upper wall-mode periods.
+CONVERGED_1600 = {"upper limit point Re": 202.323, "lower limit point Re": 201.854}
+WALL_MODE_500 = {196.0: 5.4, 200.0: 6.6}
+
+
+# ---- `bifurc run`
+
+def add_run_command(sub):
+    p = sub.add_parser("run", help="run a scene file: only the stages its results need, stored "
+                       "results reused")
+    p.add_argument("scene", help="scene file (TOML), e.g. scenes/c1600_diagram.toml")
+    p.add_argument("--dry-run", action="store_true", help="print the plan (stages, run or reuse, keys) only")
+    p.add_argument("--store", default=DEFAULT_STORE, help=f"store folder (default {DEFAULT_STORE})")
+    p.add_argument("--out", help="folder for the tables, JSON and figures (default out/<scene name>)")
+    p.add_argument("--mesh", help="mesh level, overriding the scene's (coarse, medium, fine)")
+    p.add_argument("--json", metavar="FILE", help="also write the run record (stages, keys, times) as JSON")
+    p.set_defaults(run=run_command)
+
+
+def print_plan(stages, out=print):
+    out(f"  {'stage':<10} {'action':<7} {'key':<20}  needs")
+    for st in stages:
+        out(f"  {st.name:<10} {'reuse' if st.stored else 'run':<7} {st.key:<20}  {', '.join(st.upstream) or '-'}")
+
+
+def print_records(records, out=print):
+    out(f"  {'stage':<10} {'action':<7} {'key':<20} {'wall s':>9}")
+    for r in records:
+        out(f"  {r['stage']:<10} {r['action']:<7} {r['key']:<20} {r['seconds']:9.2f}")
+    ran = [r["stage"] for r in records if r["action"] == "ran"]
+    skipped = [r["stage"] for r in records if r["action"] == "reused"]
+    out(f"  ran: {', '.join(ran) or 'none'}; skipped (stored): {', '.join(skipped) or 'none'}; "
+        f"{sum(r['seconds'] for r in records):.1f} s in all")
+
+
+def run_command(args):
+    from .commands import note
+    from .scenes import code_version, load_scene, plan, run_scene, write_outputs
+    from .storage import write_json
+    scene = load_scene(args.scene, args.mesh)
+    stages = plan(scene, args.store)
+    print(f"scene {scene.name} ({scene.source}), mesh {scene.mesh}, store {args.store}, "
+          f"code version {code_version()}", flush=True)
+    if args.dry_run:
+        print_plan(stages)
+        return 0
+    t0 = time.perf_counter()
+    run = run_scene(scene, args.store, log=lambda m: print(m, flush=True), note=note)
+    print(tables_text(run), end="")
+    print_records(run.records)
+    out = args.out or os.path.join("out", scene.name)
+    written = write_outputs(run, out)
+    print(f"wrote {len(written)} files in {out} ({time.perf_counter() - t0:.1f} s)")
+    if args.json:
+        write_json(args.json, {"scene": scene.name, "source": scene.source, "mesh": scene.mesh,
+                               "store": args.store, "code_version": code_version(),
+                               "stages": run.records, "results": run.results})
+    return 0
+
+
+# ---- `bifurc paper`
+
+def add_paper_command(sub):
+    p = sub.add_parser("paper", help="the c_lambda = 1600 and 500 diagrams with stability and energy "
+                       "tables, figures and a report of ours against the published values")
+    p.add_argument("--out", default="paper", help="output folder (default paper/)")
+    p.add_argument("--mesh", help="mesh level for every scene (default: the scenes', coarse)")
+    p.add_argument("--store", default=DEFAULT_STORE, help=f"store folder (default {DEFAULT_STORE})")
+    p.set_defaults(run=run_paper)
+
+
+def run_paper(args):
+    from .scenes import load_scene, run_scene, write_outputs
+    t0 = time.perf_counter()
+    runs = []
+    for name in PAPER_SCENES:
+        scene = load_scene(SCENES_DIR / f"{name}.toml", args.mesh)
+        print(f"scene {scene.name} ({scene.source}), mesh {scene.mesh}", flush=True)
+        run = run_scene(scene, args.store, log=lambda m: print(m, flush=True))
+        print_records(run.records)
+        write_outputs(run, os.path.join(args.out, scene.name))
+        runs.append(run)
+    path = Path(args.out) / "report.md"
+    path.write_text(report(runs, time.perf_counter() - t0))
+    print(f"wrote {path} and the figures and tables of {', '.join(r.scene.name for r in runs)} in {args.out}")
+    return 0
+
+
+def _f(x, digits=6):
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "-"
+    return f"{x:.{digits}g}" if isinstance(x, (int, float)) else str(x)
+
+
+def _folds(run):
+    folds = run.results.get("folds", {}).get("folds", [])
+    up = [f["re"] for f in folds if f["branch"].startswith("upper")]
+    low = [f["re"] for f in folds if f["branch"].startswith("intermediate")]
+    return (max(up) if up else None), (min(low) if low else None)
+
+
+def _hopf(run, branch):
+    return [h for h in run.results.get("hopf", {}).get("hopf", []) if h.get("branch") == branch]
+
+
+def _nearest_point(run, re, branch):
+    """The energy table's state at (re, branch), which has its own spectrum; else the nearest
+    point of the branch."""
+    exact = [p for p in run.results.get("energy", {}).get("points", [])
+             if p["branch"] == branch and abs(p["re"] - re) < 1e-9 and p.get("wall_pair")]
+    if exact:
+        return exact[0]
+    pts = [p for p in run.results.get("stability", {}).get("points", []) if p["branch"] == branch]
+    return min(pts, key=lambda p: abs(p["re"] - re)) if pts else None
+
+
+def report(runs, seconds):
+    from .scenes import code_version
+    by = {r.scene.name: r for r in runs}
+    lines = ["# bifurc paper: our values beside the published ones", "",
+             "Published: REFERENCE.md (P2/P1, 36 657 triangles; Hopf values from time stepping). "
+             f"Ours: mesh {runs[0].scene.mesh}, eigenvalue-based stability, code version {code_version()} "
+             f"(bifurc.scenes). Total {seconds:.0f} s.", ""]
+    r = by.get("c1600_diagram")
+    if r is not None:
+        upper, lower = _folds(r)
+        lines += ["## c_lambda = 1600", "", "| quantity | ours | published | our converged (REFERENCE.md) |",
+                  "|---|---|---|---|",
+                  f"| upper limit point Re | {_f(upper, 8)} | {PUBLISHED_1600['upper limit point Re']} | {CONVERGED_1600['upper limit point Re']} |",
+                  f"| lower limit point Re | {_f(lower, 8)} | {PUBLISHED_1600['lower limit point Re']} | {CONVERGED_1600['lower limit point Re']} |"]
+        for branch, key in (("upper", "upper-branch Hopf Re"), ("lower", "lower-branch Hopf Re")):
+            h = _hopf(r, branch)
+            ours = ", ".join(f"{x['re']:.4f} (omega {x['omega']:.4f})" for x in h) or "none: stable"
+            lines.append(f"| {key} | {ours} | {PUBLISHED_1600[key]} | none: stable to Re 400 |")
+        for re, branch in ((192.21, "upper"), (212.0, "lower")):
+            p = _nearest_point(r, re, branch)
+            if p and p["wall_pair"]:
+                z = p["wall_pair"]
+                lines.append(f"| wall mode, {branch} branch, Re {p['re']:.3f} | {z[0]:+.4f} {z[1]:+.4f}i | "
+                             f"oscillates (Hopf {'192.2' if branch == 'upper' else '212.65'}) | "
+                             f"{'-0.095 +- 1.50i (Re 192)' if branch == 'upper' else '-0.16 +- 1.6i (Re 212)'} |")
+        lines += ["", "Energy budget of steady states (published: P0 + F0 = D0, F0 of order 1e-7 to 1e-6, "
+                  "P0 about 2.3 to 2.5; at Re 202.1 the driving work is ordered lower > intermediate > upper):", "",
+                  "| Re | branch | P0 | F0 | D0 | (P0 + F0 - D0)/D0 | consistent forms |", "|---|---|---|---|---|---|---|"]
+        for e in r.results.get("energy", {}).get("points", []):
+            lines.append(f"| {e['re']:g} | {e['branch']} | {e['P']:.6f} | {e['F']:.3e} | {e['D']:.6f} | "
+                         f"{e['imbalance']:.2e} | {e['imbalance_consistent']:.1e} |")
+        lines += ["", "(The published forms of P and F close the budget to the discretisation error; "
+                  "the consistent forms (inlet reaction, volume form of F, outlet work) to round-off.)"]
+        tongue = {e["branch"]: e["P"] for e in r.results.get("energy", {}).get("points", []) if abs(e["re"] - 202.1) < 1e-9}
+        if len(tongue) == 3:
+            ordered = tongue["lower"] > tongue["intermediate"] > tongue["upper"]
+            lines += ["", f"Ordering at Re 202.1, lower > intermediate > upper: {'yes' if ordered else 'NO'}."]
+        lines.append("")
+    r = by.get("c500_diagram")
+    if r is not None:
+        upper, lower = _folds(r)
+        lines += ["## c_lambda = 500", "", f"Limit points (ours): upper {_f(upper, 8)}, lower {_f(lower, 8)} "
+                  "(no published values).", "",
+                  "| upper branch, Re | wall mode, ours | its period | REFERENCE.md period | published |",
+                  "|---|---|---|---|---|"]
+        for re, period in WALL_MODE_500.items():
+            p = _nearest_point(r, re, "upper")
+            if p and p["wall_pair"]:
+                z = p["wall_pair"]
+                lines.append(f"| {p['re']:.3f} | {z[0]:+.4f} {z[1]:+.4f}i | {2 * math.pi / z[1]:.3f} | {period} | "
+                             f"oscillates (grows) |")
+        h = _hopf(r, "upper") + _hopf(r, "lower")
+        lines += ["", "Hopf points (ours): " + (", ".join(f"Re {x['re']:.4f} ({x['branch']})" for x in h) or "none"), ""]
+    lines += ["## Stages", ""]
+    for run in runs:
+        lines.append(f"- {run.scene.name}: " + ", ".join(f"{x['stage']} {x['action']} {x['seconds']:.1f} s"
+                                                       for x in run.records))
+    return "\n".join(lines) + "\n"
+
+
+# ---- the human view of a run's results
+
+def _fmt(v):
+    if v is None:
+        return "-"
+    if isinstance(v, float):
+        return "nan" if not math.isfinite(v) else f"{v:.8g}" if abs(v) >= 1e-3 or v == 0 else f"{v:.3e}"
+    if isinstance(v, list):
+        return " ... ".join(_fmt(x) for x in v)
+    return str(v)
+
+
+def _table(title, rows, keys):
+    if not rows:
+        return f"### {title}\n\nnone\n\n"
+    lines = [f"### {title}", "", "| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    lines += ["| " + " | ".join(_fmt(r.get(k)) for k in keys) + " |" for r in rows]
+    return "\n".join(lines) + "\n\n"
+
+
+def tables_text(run):
+    """Markdown tables of a scene run's results (the human view; JSON has everything)."""
+    r, out = run.results, [f"## scene {run.scene.name} (mesh {run.scene.mesh})\n\n"]
+    if "steady" in r:
+        rows = [{"re": s["re"], "branch": s["branch"], **s["observables"], **{k: s["energy"][k] for k in ("P", "F", "D", "imbalance")}}
+                for s in r["steady"]["states"]]
+        out.append(_table("steady states", rows, ["re", "branch", "y_min", "y_max", "p_mid", "P", "F", "D", "imbalance"]))
+    if "folds" in r:
+        out.append(_table("limit points", r["folds"]["folds"], ["re", "branch", "y_min", "y_max", "p_mid", "P"]))
+    if "hopf" in r:
+        out.append(_table(f"Hopf points (band: {r['hopf']['band']})", r["hopf"]["hopf"],
+                          ["re", "omega", "period", "branch", "stability", "converged"]))
+    if "stability" in r:
+        rows = [{"branch": k, **v} for k, v in r["stability"]["branches"].items()]
+        out.append(_table("stability along the branch", rows, ["branch", "re_range", "points", "unstable_points", "unstable_re"]))
+        z = lambda v: "-" if not v else f"{v[0]:+.5f} {v[1]:+.5f}i"          # noqa: E731
+        rows = [{"re": q["re"], "branch": q["branch"], "unstable": q["unstable_count"], "leading mu": z(q["leading"]),
+                 "wall mode": z(q.get("wall_pair"))} for q in r["stability"]["points"]]
+        out.append(_table("leading eigenvalues along the branch", rows, ["re", "branch", "unstable", "leading mu", "wall mode"]))
+    if "energy" in r:
+        out.append(_table("energy budget (steady)", r["energy"]["points"],
+                          ["re", "branch", "y_min", "p_mid", "P", "F", "D", "imbalance", "imbalance_consistent"]))
+        z = lambda v: "-" if not v else f"{v[0]:+.5f} {v[1]:+.5f}i"          # noqa: E731
+        rows = [{"re": q["re"], "branch": q["branch"], "unstable": q["unstable_count"], "leading mu": z(q["leading"]),
+                 "wall mode": z(q["wall_pair"])} for q in r["energy"]["points"] if "unstable_count" in q]
+        if rows:
+            out.append(_table("stability of the energy table's states", rows,
+                              ["re", "branch", "unstable", "leading mu", "wall mode"]))
+    for kind in ("foldcurve", "neutral"):
+        if kind in r:
+            rows = [{"curve": i, "points": len(c["points"]), "c_lambda": [c["points"][0]["c_lambda"], c["points"][-1]["c_lambda"]],
+                     "re": [c["points"][0]["re"], c["points"][-1]["re"]], "stop": c["stop_reason"]}
+                    for i, c in enumerate(r[kind]["curves"])]
+            out.append(_table(f"{kind} curves", rows, ["curve", "points", "c_lambda", "re", "stop"]))
+            out.append(_table(f"{kind} special points", r[kind]["special_points"], ["name", "c_lambda", "re", "curve", "converged"]))
+    if "cycle" in r:
+        out.append(_table("time integration", [r["cycle"]], ["state", "stop_reason", "cycles", "period",
+                                                                "amplitude_p_mid", "mean_p_mid", "steps"]))
+    if "orbit" in r:
+        out.append(_table("periodic orbit", r["orbit"]["orbits"], ["p", "T", "p_mid_amplitude", "stable", "trivial_error"]))
+    return "".join(out)
