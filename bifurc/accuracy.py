@@ -52,10 +52,7 @@ HOPF_C_LAMBDA = 100.0
 HOPF_COARSE = (429.832601, 0.914448)   # `bifurc branch --c-lambda 100 --re-start 400 --re-stop 500 --stability`
 HOPF_JUMP = (25.0, 0.25)               # |d Re| and |d omega| / omega beyond which the mode is lost
 HOPF_TOL = 1e-15      # on max|(F, g)|: below the round-off floor, so Newton stops on its step
-                      # (solvers.newton step_tol: |dx| <= 1e-12 (1 + max|x|)): g scales with
-                      # |Re mu| times |B| (~1e-4 on coarse), so any residual test on it accepts
-                      # a start that is not yet a Hopf point (measured: |g| < 1e-12 at Re mu 3e-10);
-                      # for the same reason |R|_2 is no merit function: plain Newton steps
+                      # (bifurc.crossings.hopf_newton; measured: |g| < 1e-12 at Re mu 3e-10)
 PERIOD_AMPLITUDE = 0.05
 
 __all__ = ["richardson", "extrapolate", "mesh_h", "pareto_front", "Meter", "fold_rung", "p0_rung", "hopf_rung",
@@ -191,10 +188,9 @@ def hopf_rung(scale, re_guess, omega_guess):
     """(row, hopf) on coarse*scale from the mode nearest i omega_guess at Re = re_guess (lower
     branch, c_lambda = 100): hopf = dict(re, omega, start_eigenvalue, u, phi (-J phi = i omega
     B phi)), or dict(lost=reason) when Newton fails or the mode jumps (HOPF_JUMP)."""
-    from continuation.hopfcurve import HopfCurveProblem
-    from solvers.newton import NewtonError, newton
+    from solvers.newton import NewtonError
     from .channel import Channel
-    from .curves import ChannelTwoParameters
+    from .crossings import hopf_newton
     from .params import make_parameters
     from .problem import ChannelProblem
     from .stability import spectrum
@@ -203,23 +199,18 @@ def hopf_rung(scale, re_guess, omega_guess):
     hopf = {}
     with Meter() as m:
         U = ch.steady(par, branch="lower").U
-        sp = spectrum(ChannelProblem(ch, par), U, re_guess, nev=4, targets=[1j * omega_guess])
+        problem = ChannelProblem(ch, par, energy=False)
+        sp = spectrum(problem, U, re_guess, nev=4, targets=[1j * omega_guess])
         pairs = sp.complex_pairs()
         if pairs.size == 0:
             hopf["lost"] = f"no complex eigenvalue near {omega_guess:.6g}i at Re {re_guess:.6g}"
         else:
             lam = pairs[np.argmin(np.abs(pairs - 1j * omega_guess))]
             hopf["start_eigenvalue"] = [float(lam.real), float(lam.imag)]
-            two = ChannelTwoParameters(ch, par)
-            system = HopfCurveProblem(two, U, re_guess, HOPF_C_LAMBDA, float(lam.imag))
             try:
-                res = newton(lambda x: system.residual(x, HOPF_C_LAMBDA),
-                             lambda x: system.jacobian(x, HOPF_C_LAMBDA),
-                             system.x0(U, re_guess, lam.imag), tol=HOPF_TOL, max_iterations=15,
-                             factorize=system.factorize, line_search=False)
-                u, re, omega = system.split(res.x)
-                hopf.update(re=float(re), omega=float(omega), u=u, newton_iterations=res.iterations,
-                            phi=np.conj(system.eigenvectors(res.x, HOPF_C_LAMBDA)[0]))
+                u, re, omega, phi, iterations = hopf_newton(problem, U, re_guess, float(lam.imag),
+                                                            tol=HOPF_TOL)
+                hopf.update(re=re, omega=omega, u=u, newton_iterations=iterations, phi=phi)
                 if abs(re - re_guess) > HOPF_JUMP[0] or abs(omega - omega_guess) > HOPF_JUMP[1] * omega_guess:
                     hopf["lost"] = (f"the Hopf system converged to another point (Re {re:.6g}, omega "
                                     f"{omega:.6g}) from Re {re_guess:.6g}, omega {omega_guess:.6g}")

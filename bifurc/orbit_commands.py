@@ -3,6 +3,7 @@
     bifurc orbit --re RE --c-lambda CL [--branch lower] [--from-hopf] [--continue-to RE2] [--ds DS]
                  [--grow-to A] [--from-orbit FILE [--orbit-index K]] [--steps N] [--amplitude A]
                  [--omega W] [--multipliers K] [--multiplier-radius R] [--mesh L] [--out F] [--json F]
+    bifurc orbit --resume F [--json F2]
 
 The steady state at RE on the branch and its leading complex eigenpair (ARPACK, band
 --band; with --omega the pair nearest i W) give the start: with --from-hopf the cycle of amplitude A along the eigenvector is
@@ -11,11 +12,18 @@ multiplier give the criticality); without it, the guess U + A Re(phi), T = 2 pi 
 solved at fixed RE.  --continue-to continues the cycle family in Re (first step --ds).  Every
 converged orbit gets a row: Re, T, p_mid mean and amplitude, leading multipliers, and the
 period averages of the energy rates with their excess over the steady state at the same Re
-(bifurc.orbits.orbit_energy); --json and --out are rewritten after each orbit.  Units: all
-dimensionless.
+(bifurc.orbits.orbit_energy); --json and --out are rewritten after each orbit.  With
+--continue-to and --out F the family is checkpointed after every point in F's stem + .family.npz
+(solvers.orbit_events.save_family: the continuation's state, plus the number of rows of F it
+covers, the special points found and the last steady state); `--resume F` continues it with
+the run's settings (an option given with it must agree with them, else exit 2 naming the
+difference) and gives the uninterrupted run's family.  A kill loses at most the point in
+progress.  Units: all dimensionless.
 """
 from __future__ import annotations
 
+import json
+import os
 import sys
 import time
 
@@ -56,8 +64,12 @@ def add_orbit_command(sub):
                    "of the unit circle is hidden (0 < R < 1; 0: exactly K; default 0.5)")
     p.add_argument("--band", default="2,5", help="OMEGA_MAX,N eigenvalue targets (default 2,5)")
     p.add_argument("--out", metavar="FILE", help="orbit file (npz, kind orbit: per orbit the traces over "
-                   "one period, wall samples, multipliers; `bifurc plot FILE`), rewritten after every orbit")
-    _model_args(p)
+                   "one period, wall samples, multipliers; `bifurc plot FILE`), rewritten after every orbit; "
+                   "with --continue-to also the family checkpoint FILE-stem.family.npz")
+    p.add_argument("--resume", metavar="FILE", help="continue the family of the run whose --out was FILE "
+                   "(from its checkpoint, with that run's settings)")
+    _model_args(p, re_required=False)
+    p.add_argument("--re", type=float, help="Reynolds number of the steady state at the start (> 0)")
     p.set_defaults(run=run_orbit)
     return p
 
@@ -97,7 +109,7 @@ def _special_row(d):
     """JSON view of a special point of the family (solvers.orbit_family.continue_orbits): kind,
     Re, T, arclength, bracketing points, leading multipliers, refined (an orbit was converged
     there) and the test function |mu| - 1 of the crossing multiplier (None at a fold)."""
-    from solvers.orbit_family import crossing_value
+    from solvers.orbit_events import crossing_value
     mu = d.get("multipliers")
     row = {k: v for k, v in d.items() if k not in ("orbit", "multipliers")}
     row["multipliers"] = [[float(z.real), float(z.imag)] for z in (mu if mu is not None else [])]
@@ -114,7 +126,6 @@ def _multiplier_options(args):
 
 def _orbit_from_file(args, problem, progress):
     """Orbit K of an --out file, converged again at its own Re (fixed) from its U0 and T."""
-    import json
     from .orbits import channel_orbit
     with np.load(args.from_orbit, allow_pickle=False) as f:
         meta, U0s, Ts, ps = json.loads(str(f["meta"])), f["U0"], f["T"], f["p"]
@@ -131,17 +142,21 @@ def _orbit_from_file(args, problem, progress):
                          callback=progress, **_multiplier_options(args))
 
 
-def run_orbit(args):
-    from solvers.orbits import OrbitStats, Trajectory
-    from .channel import Channel
-    from .commands import _band, _params_from, write_json
-    from .cycles import ChannelDAE
-    from .orbits import (ChannelOrbitProblem, channel_cycle_from_hopf, channel_family, channel_orbit,
-                         describe_orbit, grow_from_hopf, hopf_point_from_spectrum, measure_lu, orbit_cost,
-                         save_orbits, steady_near)
-    from .problem import ChannelProblem
-    from .reach import steady_at
-    from .stability import spectrum
+# the `orbit` options a family checkpoint records (with the model's); a resume takes them from it
+RECORDED = ("branch", "from_hopf", "continue_to", "steps", "amplitude", "tol", "ds", "grow_to", "from_orbit",
+            "orbit_index", "omega", "multipliers", "multiplier_radius", "band")
+
+
+def orbit_record(args, params_info, mesh):
+    """{dest: value} of the options a family checkpoint records: the model's (params_info of the
+    start's steady state, mesh level) and RECORDED."""
+    from .resume_check import model_record
+    return {**model_record(params_info, mesh), **{k: getattr(args, k) for k in RECORDED}}
+
+
+def _check_args(args):
+    if args.re is None:
+        raise ParameterError("orbit needs --re (or --resume FILE)")
     if args.steps < 10:
         raise ParameterError(f"steps must be >= 10 (got {args.steps})")
     if not args.amplitude > 0:
@@ -160,6 +175,51 @@ def run_orbit(args):
         raise ParameterError(f"omega must be > 0 (got {args.omega})")
     if args.orbit_index is not None and (not args.from_orbit or args.orbit_index < 0):
         raise ParameterError(f"orbit-index needs --from-orbit and must be >= 0 (got {args.orbit_index})")
+
+
+class _OrbitRun:
+    """The rows of a run and its files: the orbit file --out and --json, rewritten after every
+    orbit (`out` is the JSON summary; its "orbits" list is the rows)."""
+
+    def __init__(self, args, channel, problem, out, U_steady, series=(), U0s=(), walls=()):
+        self.args, self.ch, self.problem, self.out = args, channel, problem, out
+        self.rows, self.series, self.U0s, self.walls = out["orbits"], list(series), list(U0s), list(walls)
+        self.steady = [U_steady]       # the steady state at the last orbit's p: the next Newton guess
+
+    def record(self, traj, multipliers, kind, cost):
+        from .cycles import ChannelDAE
+        from .orbits import describe_orbit, steady_near
+        parp = self.problem.par(traj.p)
+        self.steady.append(steady_near(self.ch, parp, self.steady[-1]))
+        row, s = describe_orbit(self.ch, parp, traj, multipliers, self.steady[-1])
+        row.update(kind=kind, cost=cost)
+        self.rows.append(row)
+        self.series.append(s)
+        self.U0s.append(traj.states[0])
+        self.walls.append(ChannelDAE(self.ch, parp).wall(self.steady[-1]))
+        _print_orbit(row)
+        self.write()
+
+    def write(self):
+        from .orbits import save_orbits
+        from .storage import write_json
+        if self.args.out:
+            save_orbits(self.args.out, self.ch, self.rows, self.series, self.U0s, self.walls, self.out)
+        if self.args.json:
+            write_json(self.args.json, self.out)
+
+
+def run_orbit(args):
+    if args.resume is not None:
+        return _resume_orbit(args)
+    from .channel import Channel
+    from .commands import _band, _params_from
+    from .orbits import (ChannelOrbitProblem, channel_cycle_from_hopf, channel_orbit, grow_from_hopf,
+                         hopf_point_from_spectrum, measure_lu, orbit_cost)
+    from .problem import ChannelProblem
+    from .reach import steady_at
+    from .stability import spectrum
+    _check_args(args)
     par = _params_from(args)
     ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
     log = lambda m: print(m, file=sys.stderr)
@@ -177,33 +237,13 @@ def run_orbit(args):
            "eigenvalue": [float(lam.real), float(lam.imag)], "steps": args.steps, "lu": lu,
            "multiplier_options": {"initial": args.multipliers, "radius": args.multiplier_radius or None,
                                   "max": 48}, "orbits": []}
-    rows, series, U0s, walls, steady = out["orbits"], [], [], [], [U]
-
-    def record(traj, multipliers, kind, cost):
-        parp = problem.par(traj.p)
-        steady.append(steady_near(ch, parp, steady[-1]))
-        row, s = describe_orbit(ch, parp, traj, multipliers, steady[-1])
-        row.update(kind=kind, cost=cost)
-        rows.append(row)
-        series.append(s)
-        U0s.append(traj.states[0])
-        walls.append(ChannelDAE(ch, parp).wall(steady[-1]))
-        _print_orbit(row)
-        if args.out:
-            save_orbits(args.out, ch, rows, series, U0s, walls, out)
-        if args.json:
-            write_json(args.json, out)
-
-    def progress(info):
-        print(f"  Newton {info['iteration']}: max|Phi - U0| = {info['residual']:.3e}, T = {info['T']:.6f}, "
-              f"Re = {info['p']:.6g}, {info['gmres']} GMRES iterations so far", file=sys.stderr, flush=True)
+    run = _OrbitRun(args, ch, problem, out, U)
     mopts = _multiplier_options(args)
     t0 = time.perf_counter()
     points, orbit = None, None
     if args.from_orbit and args.orbit_index is not None:
-        orbit = _orbit_from_file(args, problem, progress)
+        orbit = _orbit_from_file(args, problem, _progress)
     elif args.from_orbit:
-        import json
         from types import SimpleNamespace
         with np.load(args.from_orbit, allow_pickle=False) as f:
             meta, U_file, T_file = json.loads(str(f["meta"])), f["U0"][0], float(f["T"][0])
@@ -219,7 +259,7 @@ def run_orbit(args):
     elif args.from_hopf:
         start, _, seconds = channel_cycle_from_hopf(problem, U, par.re, sp, N=args.steps,
                                                     amplitude=args.amplitude, tol=args.tol, omega=args.omega,
-                                                    callback=progress, **mopts)
+                                                    callback=_progress, **mopts)
         orbit = start.orbit
         out["hopf_start"] = {"amplitudes": list(start.amplitudes), "re": list(start.parameters),
                              "law": start.law, "re_hopf_estimate": start.hopf_estimate,
@@ -232,57 +272,142 @@ def run_orbit(args):
         points = list(zip(start.amplitudes[::-1], start.parameters[::-1]))
     else:
         orbit = channel_orbit(problem, U + args.amplitude * hopf.phi.real, 2 * np.pi / hopf.omega,
-                              par.re, N=args.steps, tol=args.tol, callback=progress, **mopts)
+                              par.re, N=args.steps, tol=args.tol, callback=_progress, **mopts)
     if not args.from_orbit or args.orbit_index is not None:
         # the first orbit's own counts (the A/2 orbit of a Hopf start is not included)
-        record(orbit.trajectory, orbit.multipliers, "hopf_start" if args.from_hopf and not args.from_orbit
-               else "orbit",
-               orbit_cost(orbit.stats, time.perf_counter() - t0))
+        run.record(orbit.trajectory, orbit.multipliers, "hopf_start" if args.from_hopf and not args.from_orbit
+                   else "orbit", orbit_cost(orbit.stats, time.perf_counter() - t0))
     if args.grow_to is not None:
         if points is None:
             raise ParameterError("grow-to needs --from-hopf or --from-orbit")
         t1 = time.perf_counter()
         for A, orbit in grow_from_hopf(problem, hopf, orbit.U0, orbit.T, points, args.grow_to,
-                                       args.steps, tol=args.tol, callback=progress, **mopts):
-            record(orbit.trajectory, orbit.multipliers, f"amplitude {A:g}",
-                   orbit_cost(orbit.stats, time.perf_counter() - t1))
+                                       args.steps, tol=args.tol, callback=_progress, **mopts):
+            run.record(orbit.trajectory, orbit.multipliers, f"amplitude {A:g}",
+                       orbit_cost(orbit.stats, time.perf_counter() - t1))
             t1 = time.perf_counter()
     if not hasattr(orbit, "trajectory"):
         raise ParameterError("from-orbit needs --grow-to (the file's orbit has no trajectory here)")
     if args.continue_to is not None:
-        post = OrbitStats()           # the period map recomputed for each point's table row
-        mark = [vars(orbit.stats).copy(), time.perf_counter()]
+        _family(args, run, orbit.stats, orbit=orbit)
+    return _finish(run)
 
-        def point(q):
-            cost = orbit_cost(orbit.stats, time.perf_counter() - mark[1], since=mark[0])
-            traj = Trajectory(problem, q.U0, q.T, q.p, args.steps, factorize=problem.factorize,
-                              dense_limit=0, stats=post)
-            record(traj, q.multipliers, "family", cost)
-            del traj
-            mark[:] = [vars(orbit.stats).copy(), time.perf_counter()]
-        found = []
 
-        def special(d):
-            # as found: a long family run that is stopped keeps its located points
-            found.append(_special_row(d))
-            g = found[-1]["test_function"]
-            how = ("interpolated (refinement failed)" if not found[-1]["refined"] else
-                   "refined" + (f", test function {g:+.1e}" if g is not None else ""))
-            print(f"  {d['kind']} at Re {d['p']:.8f} (T {d['T']:.6f}), {how}", flush=True)
-            out["family"] = {"stop_reason": None, "special": found}
-            if args.json:
-                write_json(args.json, out)
-        family = channel_family(problem, orbit, args.continue_to, ds=args.ds, tol=args.tol, callback=point,
-                                on_special=special, **mopts)
-        out["family"] = {"stop_reason": family.stop_reason, "stats": family.stats,
-                         "postprocessing": orbit_cost(post), "special": found}
-        print(f"  family: {len(family.points)} orbits, stop: {family.stop_reason}, special points: "
-              + ("; ".join(f"{d['kind']} at Re {d['p']:.5f} (T {d['T']:.5f})" for d in out["family"]["special"])
-                 or "none"))
+def _progress(info):
+    print(f"  Newton {info['iteration']}: max|Phi - U0| = {info['residual']:.3e}, T = {info['T']:.6f}, "
+          f"Re = {info['p']:.6g}, {info['gmres']} GMRES iterations so far", file=sys.stderr, flush=True)
+
+
+def _finish(run):
     print("orbit table (excess = period average - steady value at the same Re):")
-    _print_table(rows)
-    if args.out:
-        save_orbits(args.out, ch, rows, series, U0s, walls, out)
-    if args.json:
-        write_json(args.json, out)
+    _print_table(run.rows)
+    run.write()
     return 0
+
+
+def _family(args, run, stats, orbit=None, resume=None, saved=None):
+    """The family from `orbit` to --continue-to (or from a checkpoint: resume = (state, family),
+    saved = its CLI record), a row per point; with --out checkpointed after every point in
+    family_checkpoint_path(--out) (the solver's state, the rows so far, the last steady state)."""
+    from solvers.orbit_events import save_family
+    from solvers.orbits import OrbitStats, Trajectory
+    from .commands import failure_names
+    from .orbits import channel_family, family_checkpoint_path, orbit_cost
+    from .storage import _plain
+    problem = run.problem
+    post = OrbitStats(**saved["post"]) if saved else OrbitStats()   # the maps recomputed for the rows
+    found = list(saved["found"]) if saved else []
+    mark = [vars(stats).copy(), time.perf_counter()]
+
+    def point(q):
+        cost = orbit_cost(stats, time.perf_counter() - mark[1], since=mark[0])
+        traj = Trajectory(problem, q.U0, q.T, q.p, args.steps, factorize=problem.factorize,
+                          dense_limit=0, stats=post)
+        run.record(traj, q.multipliers, "family", cost)
+        del traj
+        mark[:] = [vars(stats).copy(), time.perf_counter()]
+
+    def special(d):
+        # as found: a long family run that is stopped keeps its located points
+        found.append(_special_row(d))
+        g = found[-1]["test_function"]
+        how = ("interpolated (refinement failed)" if not found[-1]["refined"] else
+               "refined" + (f", test function {g:+.1e}" if g is not None else ""))
+        print(f"  {d['kind']} at Re {d['p']:.8f} (T {d['T']:.6f}), {how}", flush=True)
+        run.out["family"] = {"stop_reason": None, "special": found}
+        run.write()
+    path = family_checkpoint_path(args.out) if args.out else None
+    params = run.out["params"]
+    record = orbit_record(args, params, run.ch.level)
+
+    def checkpoint(state, family):
+        meta = {"command": "orbit", "params": params, "record": record, "orbits": len(run.rows),
+                "found": found, "post": vars(post)}
+        save_family(path, state, family, extra={"meta": json.dumps(_plain(meta)), "steady": run.steady[-1]})
+    if path:
+        print(f"  family checkpoint {path}, rewritten after every point (resume with bifurc orbit "
+              f"--resume {args.out})", flush=True)
+
+    def saved_text():
+        where = f"the {len(run.rows)} orbits computed are saved in {args.out}" if args.out else "nothing was saved"
+        return where + (f" (family checkpoint {path}: resume with --resume {args.out})" if path else "")
+    with failure_names(lambda: f"orbit family after Re = {run.rows[-1]['p']:.6g} ({len(run.rows)} orbits)"
+                       if run.rows else "orbit family", saved_text):
+        family = channel_family(problem, orbit, args.continue_to, ds=args.ds, tol=args.tol, callback=point,
+                                on_special=special, checkpoint=checkpoint if path else None, resume=resume,
+                                stats=stats, **_multiplier_options(args))
+    run.out["family"] = {"stop_reason": family.stop_reason, "stats": family.stats,
+                         "postprocessing": orbit_cost(post), "special": found}
+    print(f"  family: {len(family.points)} orbits, stop: {family.stop_reason}, special points: "
+          + ("; ".join(f"{d['kind']} at Re {d['p']:.5f} (T {d['T']:.5f})" for d in found) or "none"))
+
+
+def _resume_orbit(args):
+    """`bifurc orbit --resume F`: the family of the run whose --out was F, from its checkpoint
+    (family_checkpoint_path(F)) with the run's settings; given options must agree with them."""
+    from solvers.orbit_events import load_family
+    from solvers.orbits import OrbitStats
+    from .channel import Channel
+    from .commands import _band
+    from .orbits import ChannelOrbitProblem, family_checkpoint_path, load_orbit_file
+    from .params import parameters_from_info
+    from .resume_check import refuse_contradictions
+    path = args.resume
+    ckpt = family_checkpoint_path(path)
+    if not os.path.isfile(path):
+        raise ParameterError(f"--resume: no such file {path}")
+    if not os.path.isfile(ckpt):
+        raise ParameterError(f"--resume: {path} has no family checkpoint ({ckpt} is missing; "
+                             f"`bifurc orbit --continue-to RE2 --out {path}` writes it)")
+    try:
+        state, family, extra = load_family(ckpt)
+        saved = json.loads(extra["meta"])
+        if saved.get("command") != "orbit":
+            raise ValueError("another command's checkpoint")
+        record, params, n_rows, U_steady = saved["record"], saved["params"], saved["orbits"], extra["steady"]
+    except Exception as err:            # any failure to read it: not a checkpoint of this command
+        raise ParameterError(f"--resume: {ckpt} is not the family checkpoint of `bifurc orbit` "
+                             f"({type(err).__name__})") from None
+    refuse_contradictions(args, record, normalize={"band": _band})
+    for k in RECORDED:
+        setattr(args, k, record[k])
+    args.out = path
+    try:
+        out, series, U0s, walls = load_orbit_file(path, n_rows)
+    except Exception as err:
+        raise ParameterError(f"--resume: {path} is not the orbit file of {ckpt} ({type(err).__name__}: "
+                             f"{str(err).splitlines()[0] if str(err) else ''})") from None
+    if saved["found"]:
+        out["family"] = {"stop_reason": None, "special": saved["found"]}
+    else:
+        out.pop("family", None)
+    par = parameters_from_info(params)
+    ch = Channel(check_level(record["mesh"]), wall_inertia=par.wall_mass > 0)
+    if ch.model.n != state.x.size - 2:
+        raise ParameterError(f"--resume: {ckpt} has {state.x.size - 2} unknowns, the mesh {ch.model.n}")
+    run = _OrbitRun(args, ch, ChannelOrbitProblem(ch, par), out, U_steady, series, U0s, walls)
+    print(f"periodic orbit family, resuming {path} (checkpoint {ckpt}): {len(family.points)} family points, "
+          f"the last at Re = {state.x[-1]:.6f}, T = {state.x[-2]:.6f}; next step ds = {state.ds:.4g} towards "
+          f"Re = {args.continue_to:g}; mesh {ch.level}, {args.steps} BDF2 steps per period", flush=True)
+    _family(args, run, OrbitStats(**state.stats), resume=(state, family), saved=saved)
+    return _finish(run)

@@ -19,7 +19,8 @@ from .problem import PARAMETERS
 
 __all__ = ["ChannelOrbitProblem", "hopf_point_from_spectrum", "orbit_cost", "channel_cycle_from_hopf",
            "channel_orbit", "channel_family", "orbit_series", "orbit_energy", "describe_orbit",
-           "steady_near", "measure_lu", "save_orbits", "grow_from_hopf"]
+           "steady_near", "measure_lu", "save_orbits", "grow_from_hopf", "family_checkpoint_path",
+           "load_orbit_file"]
 
 
 class ChannelOrbitProblem:
@@ -229,16 +230,43 @@ def save_orbits(path, channel, rows, series, U0s, steady_walls, meta):
     """npz of an orbit run (kind "orbit"): per orbit i the table columns (p, T, multipliers),
     the traces over one period (TRACE_KEYS, (n_orbits, N + k + 1)), the wall y_b at
     WALL_SAMPLES material points (n_orbits, N + k + 1, WALL_SAMPLES), the steady wall at the
-    same p, the state U0; meta: the JSON summary as text."""
+    same p, the state U0; meta: the JSON summary as text.  Written atomically (a run killed
+    while writing leaves the previous file); path gets .npz appended if it has no such ending."""
     import json
+    import os
+    from solvers.orbit_events import write_npz_atomic
     from .storage import _plain
     k = max(len(r["multipliers"]) for r in rows)
     mu = np.full((len(rows), k), np.nan + 0j)
     for i, r in enumerate(rows):
         mu[i, :len(r["multipliers"])] = [m["real"] + 1j * m["imag"] for m in r["multipliers"]]
     walls = np.array([[s[f"wall_{j:03d}"] for j in range(WALL_SAMPLES)] for s in series]).transpose(0, 2, 1)
-    np.savez(path, kind="orbit", p=[r["p"] for r in rows], T=[r["T"] for r in rows], multipliers=mu,
-             wall=walls, steady_wall=np.array(steady_walls),
-             l=np.linspace(0, channel.cmesh.L, WALL_SAMPLES), U0=np.array(U0s),
-             steady_p_mid=[r["steady_p_mid"] for r in rows], meta=json.dumps(_plain(meta)),
-             **{k: np.array([s[k] for s in series]) for k in TRACE_KEYS})
+    path = os.fspath(path)
+    path = path if path.endswith(".npz") else path + ".npz"
+    write_npz_atomic(path, kind="orbit", p=[r["p"] for r in rows], T=[r["T"] for r in rows],
+                     multipliers=mu, wall=walls, steady_wall=np.array(steady_walls),
+                     l=np.linspace(0, channel.cmesh.L, WALL_SAMPLES), U0=np.array(U0s),
+                     steady_p_mid=[r["steady_p_mid"] for r in rows], meta=json.dumps(_plain(meta)),
+                     **{k: np.array([s[k] for s in series]) for k in TRACE_KEYS})
+
+
+def family_checkpoint_path(out):
+    """The family checkpoint beside the orbit file `out`: o.npz -> o.family.npz."""
+    out = str(out)
+    return (out[:-4] if out.endswith(".npz") else out) + ".family.npz"
+
+
+def load_orbit_file(path, n_orbits):
+    """(meta, series, U0s, steady walls) of the first n_orbits orbits of a save_orbits file, as
+    save_orbits takes them back (series: the TRACE_KEYS and wall samples it writes); ValueError
+    if the file has fewer."""
+    import json
+    with np.load(path, allow_pickle=False) as f:
+        meta = json.loads(str(f["meta"]))
+        if str(f["kind"]) != "orbit" or len(f["p"]) < n_orbits or len(meta["orbits"]) < n_orbits:
+            raise ValueError(f"{path} holds {len(f['p'])} orbits, its family checkpoint {n_orbits}")
+        series = [{**{k: f[k][i] for k in TRACE_KEYS},
+                   **{f"wall_{j:03d}": f["wall"][i, :, j] for j in range(WALL_SAMPLES)}} for i in range(n_orbits)]
+        U0s, walls = list(f["U0"][:n_orbits]), list(f["steady_wall"][:n_orbits])
+    meta["orbits"] = meta["orbits"][:n_orbits]
+    return meta, series, U0s, walls

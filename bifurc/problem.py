@@ -96,6 +96,12 @@ class ChannelProblem:
         pencil (J, B) keeps its eigenvalues when row_scale is set."""
         return self._scaled(self.model.mass(u, self.par(p)))
 
+    def mass_derivative(self, u, p, v):
+        """d/du (B(u) v) for a real v, row-scaled like B: the model's Jacobian with Udot = v
+        less the steady one (the mass terms are linear in Udot; the mesh moves B with u)."""
+        par = self.par(p)
+        return self._scaled(self.model.jacobian(u, v, par) - self.model.jacobian(u, None, par))
+
     def observables(self, u, p):
         obs = self.channel.observables(u)
         if self.with_energy:

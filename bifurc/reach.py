@@ -4,17 +4,30 @@ continuation, through any limit points on the way, to the requested branch at th
 At low Re the steady state is unique (the wall is inflated and taut), so a trace in Re from
 there meets the branches in a fixed order: upper, then (after a limit point) intermediate,
 then (after a second one) lower.  (A soft wall starts at channel.steady.FLAT_RE instead,
-still below the limit points; a target below that is reached downwards in Re.)  Every crossing of Re = target on the trace is located and
+still below the limit points; a target below that is reached downwards in Re, by natural
+continuation and, where that meets a limit point, pseudo-arclength on through the limit
+points, the branches named the same way.)  Every crossing of Re = target on the trace is located and
 named by the number of limit points passed before it.  With branch=None the first crossing
 is taken (the upper branch where it exists, else the branch that exists there); with a named
 branch the trace goes on until that branch crosses the target, or stops with a message
 saying why it cannot (the upper branch ends below the target, the lower one starts above
 it, no limit point exists up to the search bound).
+
+When no start with the stiffnesses and loads of the target exists at low Re (a soft wall
+under a large external pressure, c_lambda = 10 and p_e = 4: the parameter path at FLAT_RE
+meets limit points in p_e), the state is found at the reference p_e (REFERENCE_START) at
+the target Re first, then traced in p_e by pseudo-arclength through its limit points to
+the target p_e, each limit point in p_e moving the name on by one branch as in Re.
+
+The arclength legs below the start and in p_e stop where the wall has moved further than
+the spine mesh can follow (an inverted element, channel.steady.smallest_area_ratio <= 0,
+located as an event): the states beyond are no discretisation of a flow.
 """
 from __future__ import annotations
 
 from continuation import ContinuationParameters, Event, continuation
-from channel.steady import START_RE, low_re_start, solve_steady
+from channel.steady import REFERENCE_START, START_RE, low_re_start, smallest_area_ratio, solve_steady
+from solvers.newton import NewtonError
 
 from .branches import BRANCH_NAMES
 from .params import ParameterError
@@ -27,13 +40,25 @@ def search_bound(re):
 
 
 class _Reached(Exception):
-    def __init__(self, special, label):
+    def __init__(self, special, label, folds=()):
         super().__init__(label)
-        self.special, self.label = special, label
+        self.special, self.label, self.folds = special, label, list(folds)
 
 
 class _Absent(Exception):
-    pass
+    """The wanted state is not on the trace; `found`: what the trace met (limit points, where
+    and why it stopped), for the ParameterError raised to the user."""
+
+    def __init__(self, message, found=None):
+        super().__init__(message)
+        self.found = found or {}
+
+
+def _not_found(message, why):
+    """ParameterError(message) carrying the trace's findings as .found (tests pin them)."""
+    err = ParameterError(message)
+    err.found = why.found
+    return err
 
 
 class _PastTheFolds(Exception):
@@ -108,6 +133,65 @@ def _arclength_leg(problem, U, re, target, branch, folds, ds, log):
                   f"{', '.join(f'{r:.6g}' for r in folds) or 'none'}; trace stopped: {trace.stop_reason})")
 
 
+class _Stopped(Exception):
+    """The trace of _trace_to_target met an inverted mesh element (its special point)."""
+
+    def __init__(self, special):
+        super().__init__(special.param)
+        self.special = special
+
+
+def _trace_to_target(problem, U, p0, target, direction, bounds, start_label, branch, ds, log):
+    """Pseudo-arclength in problem.name from (U, p0), first towards `direction`, through any
+    limit points, until it crosses p = target on `branch` (None: the first crossing).  The
+    branch name moves on by one for every limit point passed, from `start_label`.
+    Returns (state at the crossing, its label, limit points passed); raises
+    _Absent saying what the trace found when it leaves `bounds`, fails, or meets an inverted
+    mesh element (the wall beyond what the spines can follow)."""
+    name = problem.name
+    shown = "Re" if name == "re" else name
+    prm = ContinuationParameters(ds=ds, ds_min=1e-5, ds_max=max(4 * ds, 2.0), direction=direction,
+                                 p_min=bounds[0], p_max=bounds[1], max_steps=1000, newton_tol=1e-9,
+                                 max_newton_iterations=8, store_states="special")
+    first = BRANCH_NAMES.index(start_label)
+    seen = {}
+
+    def check(b):
+        folds, logged = [], seen.get("logged", 0)
+        seen["branch"] = b
+        for k, sp in enumerate(b.special_points):
+            if sp.kind == "fold":
+                folds.append(sp.param)
+            elif sp.name == "target":
+                label = BRANCH_NAMES[min(first + len(folds), 2)]
+                if log and k >= logged:
+                    log(f"  {shown} = {target:g} crossed on the {label} branch")
+                seen["logged"] = k + 1
+                if branch in (None, label):
+                    raise _Reached(sp, label, folds)
+            elif sp.name == "mesh_inverts":
+                raise _Stopped(sp)
+
+    events = [Event("target", lambda u, p, t: p - target, 1e-10),
+              # the min over triangles of an area ratio (order 0.1 near it), to round-off
+              Event("mesh_inverts", lambda u, p, t: smallest_area_ratio(problem.model, u), 1e-12)]
+    try:
+        trace = continuation(problem, U, p0, prm, events=events, callback=check)
+        stop = f"the trace stopped at {shown} = {trace.params[-1]:.7g} ({trace.stop_reason})"
+        found = {"stopped_at": trace.params[-1], "stop": trace.stop_reason}
+    except _Reached as hit:
+        return hit.special.state, hit.label, hit.folds
+    except _Stopped as inverted:
+        sp = inverted.special
+        stop = (f"the mesh inverts at {shown} = {sp.param:.7g} (y_max {sp.observables['y_max']:.4g}: "
+                f"the wall moves further than the spines can follow)")
+        found = {"stopped_at": sp.param, "stop": "mesh inverts", "y_max": sp.observables["y_max"]}
+    folds = seen["branch"].folds if "branch" in seen else []
+    passed = ", ".join(f"{sp.param:.7g}" for sp in folds) or "none"
+    found["folds"] = [sp.param for sp in folds]
+    raise _Absent(f"limit points passed at {shown} = {passed}; {stop}", found)
+
+
 def steady_at(channel, par, branch=None, log=None, ds=0.5):
     """(U, label, info): the steady state at par.re on `branch` (None: the first one the trace
     from low Re meets, see the module notes) and the name of the branch it lies on.
@@ -116,11 +200,20 @@ def steady_at(channel, par, branch=None, log=None, ds=0.5):
     and natural continuation again once both are passed below the target.
     info: the parameter-path and trace steps and the limit points passed.  Raises
     ParameterError when the named branch does not exist at par.re (the message says what
-    the trace found), NewtonError when even the low-Re start fails."""
+    the trace found), NewtonError when even the low-Re start fails (at the target p_e and
+    at the reference one)."""
     if branch is not None and branch not in BRANCH_NAMES:
         raise ParameterError(f"branch must be one of {', '.join(BRANCH_NAMES)} (got {branch!r})")
     model = channel.model
-    start, path_steps, re0 = low_re_start(model, par, log=log)
+    try:
+        start, path_steps, re0 = low_re_start(model, par, log=log)
+    except NewtonError as stalled:
+        if par.p_e == REFERENCE_START["p_e"]:
+            raise
+        if log:
+            log(f"{str(stalled).splitlines()[0]}; reaching p_e = {par.p_e:g} at Re = {par.re:g} "
+                f"from p_e = {REFERENCE_START['p_e']:g} instead")
+        return _by_external_pressure(channel, par, branch, log, ds)
     info = {"path_steps": path_steps, "natural_steps": 0, "folds": [], "start_re": re0}
     if re0 == par.re:
         if branch not in (None, "upper"):
@@ -133,10 +226,18 @@ def steady_at(channel, par, branch=None, log=None, ds=0.5):
     U, re, steps = _natural_leg(problem, start.x, re0, target, log)
     info["natural_steps"] += steps
     if target < re0 and abs(re - target) > 1e-8 * target:
-        # the soft-wall start (channel.steady.FLAT_RE): below it the wall inflates as Re falls
-        raise ParameterError(f"no steady state reached at Re = {target:g}: the trace down in Re "
-                             f"from the start at Re = {re0:g} stopped at Re = {re:.6g} (the wall "
-                             f"inflates as Re falls; c_lambda = {par.c_lambda:g})")
+        # below the soft-wall start (channel.steady.FLAT_RE) the wall inflates as Re falls,
+        # and natural continuation stopped at a limit point: on by arclength through it
+        try:
+            U, label, folds = _trace_to_target(problem, U, re, target, -1,
+                                               (0.5 * target, search_bound(re0)), "upper", branch, ds, log)
+        except _Absent as why:
+            raise _not_found(f"no {branch or 'steady'} state at Re = {target:g} (c_lambda = "
+                             f"{par.c_lambda:g}, p_e = {par.p_e:g}): the trace down in Re from the "
+                             f"start at Re = {re0:g} (natural continuation to {re:.7g}, then "
+                             f"arclength): {why}", why) from None
+        info["folds"] = folds
+        return solve_steady(model, par, U).x, label, info
     folds = info["folds"]
     while True:
         label = BRANCH_NAMES[min(len(folds), 2)]
@@ -151,3 +252,27 @@ def steady_at(channel, par, branch=None, log=None, ds=0.5):
         except _PastTheFolds as past:
             U, re, steps = _natural_leg(problem, past.u, past.p, target, log)
             info["natural_steps"] += steps
+
+
+def _by_external_pressure(channel, par, branch, log, ds):
+    """steady_at for a p_e without a low-Re start: the state at the reference p_e and the
+    target Re (steady_at), then pseudo-arclength in p_e at that Re through any limit points
+    in p_e to par.p_e, searching p_e within half the distance beyond either end."""
+    p_ref = REFERENCE_START["p_e"]
+    U, label, info = steady_at(channel, par.replace(p_e=p_ref), log=log, ds=ds)
+    if log:
+        log(f"  at p_e = {p_ref:g}: the {label} branch; tracing in p_e to {par.p_e:g}")
+    problem = ChannelProblem(channel, par.replace(p_e=p_ref), name="p_e", energy=False)
+    problem.scale_rows(U, p_ref, 1e-9)
+    margin = 0.5 * abs(par.p_e - p_ref)
+    bounds = (min(p_ref, par.p_e) - margin, max(p_ref, par.p_e) + margin)
+    try:
+        U, label, folds = _trace_to_target(problem, U, p_ref, par.p_e, 1 if par.p_e > p_ref else -1,
+                                           bounds, label, branch, ds, log)
+    except _Absent as why:
+        raise _not_found(f"no {branch or 'steady'} state at p_e = {par.p_e:g} (Re = {par.re:g}, "
+                         f"c_lambda = {par.c_lambda:g}): the trace in p_e from the {label} state at "
+                         f"p_e = {p_ref:g}, searching p_e in [{bounds[0]:g}, {bounds[1]:g}]: {why}",
+                         why) from None
+    info["p_e_folds"] = folds
+    return solve_steady(channel.model, par, U).x, label, info

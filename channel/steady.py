@@ -27,6 +27,25 @@ def solve_steady(model, par, U0, **kw):
     return newton(lambda x: model.residual(x, None, par), lambda x: model.jacobian(x, None, par), U0, **kw)
 
 
+def smallest_area_ratio(model, U):
+    """min over the fluid triangles of deformed area / reference area under the spine map
+    driven by the wall of U.  At <= 0 a triangle is inverted: the wall has moved further
+    (a soft wall inflated past its beam ends, c_lambda = 10 at Re ~ 111, coarse) than the
+    straight spines can follow, and U is no longer a valid discretisation of any flow, so
+    traces (bifurc.reach) stop there.  1 for a rigid channel."""
+    if model.S is None:
+        return 1.0
+    mesh = model.cmesh.mesh
+    X = model.V.doflocs + (model.S @ model.split(U)[2]).reshape(2, model.nV)
+
+    def areas(P):
+        a, b, c = (P[:, mesh.t[k]] for k in range(3))
+        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+    # the P2 dofs start with the mesh vertices (scikit-fem numbering)
+    return float(np.min(areas(X[:, :mesh.p.shape[1]]) / areas(mesh.p)))
+
+
 def _path(par0, par1):
     """par(t), t in [0, 1]: Re linear, positive stiffnesses geometric."""
     geometric = ("c_lambda",)

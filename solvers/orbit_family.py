@@ -15,23 +15,27 @@ condition; the tangent from one GMRES on the bordered Jacobian.  Events between 
 points: fold of cycles (the tangent's p component changes sign), period doubling (the number
 of real multipliers below -1 changes), Neimark-Sacker (the number of complex multipliers
 outside the unit circle changes), period growth (T above T_max, e.g. approach to a homoclinic
-orbit; fit_log_period fits T = -a log|p - p_c| + b).  locate_crossing refines a multiplier
-crossing by regula falsi on fixed-p orbits.  Branch switching at a period doubling:
-cycle_from_period_doubling (the period-2 branch of Phi o Phi along the Floquet vector of -1).
+orbit; orbit_events.fit_log_period fits T = -a log|p - p_c| + b).  orbit_events.locate_crossing
+refines a multiplier crossing by regula falsi on fixed-p orbits.  Branch switching at a period
+doubling: cycle_from_period_doubling (the period-2 branch of Phi o Phi along the Floquet vector
+of -1).  Checkpoints: after every accepted point the continuation's state (orbit_events.
+FamilyState: x, tangent, phase vector, step, arclength, multiplier count, test-function signs,
+the last orbit as a bracket) goes to checkpoint(state, family); resume=(state, family)
+continues from it as the uninterrupted run would.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize as so
 import scipy.sparse.linalg as spla
 
-from .orbits import Orbit, OrbitError, Trajectory, floquet_vector, solve_orbit
+from .orbit_events import (FamilyPoint, FamilyState, OrbitFamily, crossing_value, locate_crossing,
+                           multiplier_counts, saved_orbit)
+from .orbits import Orbit, OrbitError, OrbitStats, Trajectory, floquet_vector, solve_orbit
 
-__all__ = ["HopfPoint", "HopfStart", "cycle_from_hopf", "OrbitFamily", "continue_orbits",
-           "locate_crossing", "fit_log_period", "crossing_value", "normalised_eigenvector",
-           "DoublingStart", "cycle_from_period_doubling"]
+__all__ = ["HopfPoint", "HopfStart", "cycle_from_hopf", "FamilyPoint", "OrbitFamily", "FamilyState",
+           "continue_orbits", "normalised_eigenvector", "DoublingStart", "cycle_from_period_doubling"]
 
 
 @dataclass
@@ -149,47 +153,6 @@ def cycle_from_period_doubling(problem, orbit: Orbit, amplitude, **options) -> D
     return DoublingStart(o1, (A, A / 2), (o1.p, o2.p), law, o1.p - law * A ** 2, mu, w)
 
 
-def _counts(mu, trivial_index):
-    mu = np.delete(mu, trivial_index)
-    real = np.abs(mu.imag) <= 1e-7 * np.maximum(1, np.abs(mu))
-    return int(np.sum(real & (mu.real < -1))), int(np.sum(~real & (np.abs(mu) > 1)))
-
-
-def crossing_value(mu, kind):
-    """|mu| - 1 of the multiplier that matters for `kind` ('period_doubling': the real negative
-    one nearest -1; 'neimark_sacker': the complex one nearest the unit circle); None if absent."""
-    real = np.abs(mu.imag) <= 1e-7 * np.maximum(1, np.abs(mu))
-    pick = (real & (mu.real < 0)) if kind == "period_doubling" else (~real)
-    if not np.any(pick):
-        return None
-    d = np.abs(mu[pick]) - 1
-    return float(d[np.argmin(np.abs(d))])
-
-
-@dataclass
-class FamilyPoint:
-    p: float
-    T: float
-    U0: np.ndarray
-    multipliers: np.ndarray
-    amplitude: float               # max over components of (max - min) over the orbit
-    stable: bool
-    s: float                       # arclength
-    complete: bool = None          # all multipliers outside the asked radius known (Orbit.multipliers_complete)
-
-
-@dataclass
-class OrbitFamily:
-    points: list = field(default_factory=list)
-    special: list = field(default_factory=list)    # dicts: kind, p, T, s, between (i, i+1)
-    orbits: list = field(default_factory=list)     # the converged Orbit objects (keep_orbits)
-    stop_reason: str = ""
-    stats: dict = field(default_factory=dict)
-
-    def array(self, name):
-        return np.array([getattr(q, name) for q in self.points])
-
-
 def _tangent(traj: Trajectory, v, row, wU, gmres_rtol):
     """t with J t = 0 (J the (n+1) x (n+2) Jacobian of map and phase rows), <row, t> = 1."""
     n = traj.states.shape[1]
@@ -209,8 +172,9 @@ def _tangent(traj: Trajectory, v, row, wU, gmres_rtol):
 
 
 def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_max=0.5, max_steps=200,
-                    direction=1, T_max=None, weight_U=None, tol=1e-9, gmres_rtol=1e-10,
-                    n_multipliers=6, keep_orbits=False, fold_tol=1e-8, callback=None, on_special=None, **options) -> OrbitFamily:
+                    direction=1, T_max=None, weight_U=None, tol=1e-9, gmres_rtol=1e-10, n_multipliers=6,
+                    keep_orbits=False, fold_tol=1e-8, callback=None, on_special=None, checkpoint=None,
+                    resume=None, **options) -> OrbitFamily:
     """Pseudo-arclength continuation of a cycle family from `orbit` (p a float) until a step
     reaches or crosses p = p_end (possibly after folds), or another stop (T_max, max_steps, ds_min).
 
@@ -230,49 +194,88 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
     locate_crossing; if a refinement fails the point is interpolated and orbit is None.
     callback(FamilyPoint) after each accepted point; on_special(dict) for each special point
     as soon as it is found (before that point's callback).
+    checkpoint(FamilyState, family) after each accepted point (the start's included; after the
+    point's callback) and once more at the stop (family.stop_reason set): save it then
+    (orbit_events.save_family), the family object goes on growing.
+    resume=(state, family) (e.g. orbit_events.load_family): continue from there instead of
+    `orbit` (pass None), as the uninterrupted run would (the same points, bitwise, where the
+    factorisations and eigen solves are reproducible); the other options must be the run's
+    (ValueError naming the first that differs; ds and direction are the state's); a family
+    with a stop_reason is returned as it is.  Its orbits come back as orbit_events.SavedOrbit
+    and family.orbits as None; stats continue from the state's counts (a new OrbitStats unless
+    options has one).
     """
     if direction not in (1, -1):
         raise ValueError(f"direction must be +1 or -1, got {direction!r}")
     if not 0 < ds_min <= ds <= ds_max:
         raise ValueError(f"need 0 < ds_min <= ds <= ds_max, got {ds_min}, {ds}, {ds_max}")
-    N, n = orbit.N, orbit.U0.size
+    settings = dict(p_end=p_end, ds_min=ds_min, ds_max=ds_max, max_steps=max_steps, T_max=T_max,
+                    weight_U=weight_U, tol=tol, gmres_rtol=gmres_rtol, n_multipliers=n_multipliers,
+                    fold_tol=fold_tol, **options)
+    settings = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in settings.items()
+                if v is None or isinstance(v, (bool, int, float, str, np.generic))}
+    opts = dict(tol=tol, gmres_rtol=gmres_rtol, n_multipliers=n_multipliers, **options)
+    n = orbit.U0.size if resume is None else resume[0].x.size - 2
     wU = 1.0 / n if weight_U is None else float(weight_U)
     W = np.concatenate([np.full(n, wU), [1.0, 1.0]])
-    opts = dict(tol=tol, gmres_rtol=gmres_rtol, n_multipliers=n_multipliers, **options)
-    opts.setdefault("stats", orbit.stats)
-    if not orbit.trajectory.dRdp and not keep_orbits:
-        orbit.trajectory.release()          # a map with dR/dp is computed instead (memory)
-    traj = orbit.trajectory if orbit.trajectory.dRdp else Trajectory(
-        problem, orbit.U0, orbit.T, orbit.p, N, with_parameter=True, stats=opts["stats"],
-        **{k: v for k, v in options.items() if k in ("start_levels", "step_tol", "dense_limit", "factorize",
-                                                     "repeats")})
-    x = np.concatenate([orbit.U0, [orbit.T, orbit.p]])
-    v = traj.udot_end / np.linalg.norm(traj.udot_end)
-    first = np.zeros(n + 2)
-    first[-1] = float(direction)
-    t = _tangent(traj, v, first, wU, gmres_rtol)
-    if not keep_orbits:
-        traj.release()
-    del traj
-    family, s = OrbitFamily(), 0.0
-    cur = orbit if orbit.multipliers is not None else solve_orbit(problem, orbit.U0, orbit.T, orbit.p, N, **opts)
-    if opts.get("multiplier_radius"):
-        opts["n_multipliers"] = max(n_multipliers, min(cur.multipliers.size + 1, opts.get("max_multipliers", 48)))
+    family = OrbitFamily()
 
-    def add(o, tp):
+    def add(o, tp, s):
         amp = float(np.max(np.ptp(o.states, axis=0)))
         family.points.append(FamilyPoint(float(o.p), o.T, o.U0.copy(), o.multipliers, amp, o.stable(), s,
                                          o.multipliers_complete()))
         family.orbits.append(o if keep_orbits else None)
-        return (tp, _counts(o.multipliers, int(np.argmin(np.abs(o.multipliers - 1)))))
-    last = add(cur, t[-1])
+        return (tp, multiplier_counts(o.multipliers, int(np.argmin(np.abs(o.multipliers - 1)))))
+    if resume is not None:
+        state, saved = resume
+        differ = sorted(k for k in set(settings) | set(state.settings) if settings.get(k) != state.settings.get(k))
+        if differ:
+            k = differ[0]
+            raise ValueError(f"resume: {k} = {settings.get(k)!r} differs from the run's {state.settings.get(k)!r}")
+        family = OrbitFamily(list(saved.points), list(saved.special), [None] * len(saved.points),
+                             saved.stop_reason, dict(saved.stats))
+        if family.stop_reason:
+            return family
+        x, t, v, ds, s, cur, scale = state.x, state.t, state.v, state.ds, state.s, state.orbit, state.udot_max
+        last, N = (state.tangent_p, tuple(state.counts)), state.orbit.N
+        opts.setdefault("stats", OrbitStats(**state.stats))
+        opts["n_multipliers"] = state.n_multipliers
+    else:
+        N, s = orbit.N, 0.0
+        opts.setdefault("stats", orbit.stats)
+        if not orbit.trajectory.dRdp and not keep_orbits:
+            orbit.trajectory.release()          # a map with dR/dp is computed instead (memory)
+        traj = orbit.trajectory if orbit.trajectory.dRdp else Trajectory(
+            problem, orbit.U0, orbit.T, orbit.p, N, with_parameter=True, stats=opts["stats"],
+            **{k: v for k, v in options.items() if k in ("start_levels", "step_tol", "dense_limit", "factorize",
+                                                         "repeats")})
+        x = np.concatenate([orbit.U0, [orbit.T, orbit.p]])
+        v = traj.udot_end / np.linalg.norm(traj.udot_end)
+        first = np.zeros(n + 2)
+        first[-1] = float(direction)
+        t = _tangent(traj, v, first, wU, gmres_rtol)
+        if not keep_orbits:
+            traj.release()
+        del traj
+        cur = orbit if orbit.multipliers is not None else solve_orbit(problem, orbit.U0, orbit.T, orbit.p, N, **opts)
+        scale = float(np.max(np.abs(cur.trajectory.udots)))
+        if opts.get("multiplier_radius"):
+            opts["n_multipliers"] = max(n_multipliers, min(cur.multipliers.size + 1, opts.get("max_multipliers", 48)))
+        last = add(cur, t[-1], s)
+
+    def save_state():
+        if checkpoint:
+            checkpoint(FamilyState(x, t, v, float(last[0]), last[1], ds, s, opts["n_multipliers"],
+                                   saved_orbit(cur), scale, vars(opts["stats"]).copy(), settings), family)
+    if resume is None:
+        save_state()
 
     def step(x, t, v, sigma):
         """The orbit at arclength sigma from (x, t) and its tangent (oriented along t)."""
         x_pred = x + sigma * t
         o = solve_orbit(problem, x_pred[:n], x_pred[n], x_pred[n + 1], N, phase=(x[:n], v),
                         constraint=(W[:n] * t[:n], t[n], t[n + 1], float((W * t) @ x) + sigma), **opts)
-        if np.max(np.abs(o.trajectory.udots)) < 1e-6 * np.max(np.abs(cur.trajectory.udots)):
+        if np.max(np.abs(o.trajectory.udots)) < 1e-6 * scale:
             raise OrbitError("collapsed onto an equilibrium (any T is a period there)")
         ud = o.trajectory.udot_end
         tn = _tangent(o.trajectory, ud / np.linalg.norm(ud), W * t, wU, gmres_rtol)
@@ -307,7 +310,7 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
         s += ds
         n_special = len(family.special)
         x_new = np.concatenate([new.U0, [new.T, new.p]])
-        this = add(new, t_new[-1])
+        this = add(new, t_new[-1], s)
         i = len(family.points) - 2
         a, b = family.points[i], family.points[i + 1]
         if np.sign(last[0]) != np.sign(this[0]):
@@ -334,7 +337,7 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
             on_special(d)
         if callback:
             callback(family.points[-1])
-        cur = new
+        cur, scale = new, float(np.max(np.abs(new.trajectory.udots)))
         if opts.get("multiplier_radius"):   # start the next count where this one ended (ARPACK restarts cost)
             opts["n_multipliers"] = max(n_multipliers, min(new.multipliers.size + 1, opts.get("max_multipliers", 48)))
         x, t, v, last = x_new, t_new, new.trajectory.udot_end / np.linalg.norm(new.trajectory.udot_end), this
@@ -349,60 +352,7 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
                 on_special(family.special[-1])
             family.stop_reason = "T_max"
             break
+        save_state()
     family.stats = vars(opts["stats"]).copy()
+    save_state()
     return family
-
-
-def locate_crossing(problem, orbit_a: Orbit, orbit_b: Orbit, kind, crossing_tol=1e-10, max_iterations=30,
-                    **options):
-    """Parameter where `kind`'s multiplier crosses the unit circle (crossing_value = 0), by
-    Illinois regula falsi between two fixed-p orbits that bracket it, to |crossing_value| <=
-    crossing_tol; options go to solve_orbit (with a multiplier_radius, the count starts at the
-    brackets').  Returns (p, orbit)."""
-    if kind not in ("period_doubling", "neimark_sacker"):
-        raise ValueError(f"kind must be 'period_doubling' or 'neimark_sacker', got {kind!r}")
-    ga, gb = crossing_value(orbit_a.multipliers, kind), crossing_value(orbit_b.multipliers, kind)
-    if ga is None or gb is None or ga * gb > 0:
-        raise ValueError(f"the two orbits do not bracket a {kind} crossing ({ga}, {gb})")
-    a, b, side = orbit_a, orbit_b, 0
-    if options.get("multiplier_radius"):   # the brackets' count (+1: a dropped unpaired one) to start with
-        k = max(orbit_a.multipliers.size, orbit_b.multipliers.size) + 1
-        options = {**options, "n_multipliers": max(options.get("n_multipliers", 6), k)}
-    for _ in range(max_iterations):
-        f = ga / (ga - gb)
-        p = a.p + f * (b.p - a.p)
-        U0, T = a.U0 + f * (b.U0 - a.U0), a.T + f * (b.T - a.T)
-        ref = a if f < 0.5 else b
-        o = solve_orbit(problem, U0, T, p, a.N, phase=(ref.U0, ref.trajectory.udot_end), **options)
-        o.trajectory.release()        # only U0, T, p, multipliers and udot_end are used (memory)
-        g = crossing_value(o.multipliers, kind)
-        if abs(g) <= crossing_tol or abs(b.p - a.p) <= 1e-14 * (1 + abs(p)):
-            return p, o
-        if g * ga > 0:
-            a, ga = o, g
-            gb, side = (gb / 2, 1) if side == 1 else (gb, 1)
-        else:
-            b, gb = o, g
-            ga, side = (ga / 2, -1) if side == -1 else (ga, -1)
-    raise OrbitError(f"{kind} crossing not located in {max_iterations} iterations")
-
-
-def fit_log_period(p, T, side=None):
-    """Fit T = -a log|p - p_c| + b to a family approaching a homoclinic orbit.
-    side: +1 if p_c lies above the data (p increasing towards it), -1 below; default from the
-    data (the end with the larger period).  Returns dict a, b, p_c, rms."""
-    p, T = np.asarray(p, float), np.asarray(T, float)
-    if p.size < 4:
-        raise ValueError(f"need at least 4 points to fit, got {p.size}")
-    side = side or (1 if p[np.argmax(T)] >= p[np.argmin(T)] else -1)
-    edge, span = (p.max() if side > 0 else p.min()), np.ptp(p)
-
-    def fit(pc):
-        X = np.column_stack([-np.log(np.abs(p - pc)), np.ones_like(p)])
-        coef, *_ = np.linalg.lstsq(X, T, rcond=None)
-        return coef, float(np.sqrt(np.mean((X @ coef - T) ** 2)))
-    lo, hi = sorted([edge + side * 1e-12 * max(span, 1), edge + side * span])
-    best = so.minimize_scalar(lambda pc: fit(pc)[1], bounds=(lo, hi), method="bounded",
-                              options={"xatol": 1e-14})
-    (a, b), rms = fit(best.x)
-    return {"a": float(a), "b": float(b), "p_c": float(best.x), "rms": rms}

@@ -141,3 +141,26 @@ def test_killed_hopf_curve_resumes_point_by_point(tmp_path):
     assert list(resumed.newton_iterations) == list(reference.newton_iterations)
     a, b = resumed.p, resumed.observable("p1")
     assert np.max(np.abs(b - 1 - a**2)) < 1e-8
+
+
+def test_channel_problem_mass_derivative_taylor(steady_state, channel):
+    """ChannelProblem.mass_derivative(u, p, v) = d/du (B(u) v), which the crossing monitor's
+    Hopf-system fallback uses (bifurc.crossings.hopf_newton): Taylor ratios ~4 with a
+    smooth beam displacement and a random state direction, at the row scaling of a stiff
+    beam too."""
+    from bifurc.params import make_parameters
+    from bifurc.problem import ChannelProblem
+    st = steady_state("coarse", 200.0)
+    rng = np.random.default_rng(3)
+    n = st.U.size
+    v = rng.standard_normal(n)
+    du = 1e-2 * rng.standard_normal(n)
+    for scaled in (False, True):
+        problem = ChannelProblem(channel("coarse"), make_parameters(re=200.0, c_lambda=1600.0))
+        if scaled:
+            problem.row_scale = 1.0 + rng.random(n)
+        K = problem.mass_derivative(st.U, 200.0, v)
+        _, rem = taylor_remainders(lambda z: problem.mass(z, 200.0) @ v, st.U, du, K @ du,
+                                   eps0=1e-2)
+        assert rem[0] > 1e-10
+        assert all(3.6 < q < 4.4 for q in ratios(rem)), (scaled, ratios(rem))

@@ -11,7 +11,8 @@
 - a strongly collapsed wall: c_lambda = 100, Re = 500, y_min < 0.4;
 - tiny steps through the fold pair: ds = ds_max = 0.01 finds the pinned folds;
 - a very soft wall, c_lambda = 10, at Re = 100: p_e = 1.95 converges (blown up to y_max 3.3);
-  p_e = 0 and p_e = 4 do not (strict xfails, each with its diagnosis).
+  p_e = 4 is reached past two limit points in p_e; p_e = 0 has no state on the branch from
+  the soft-wall start (the spine mesh inverts first), and the error says what the trace met.
 """
 import numpy as np
 import pytest
@@ -22,8 +23,7 @@ from bifurc.params import ParameterError, make_parameters
 from bifurc.problem import ChannelProblem
 from bifurc.stability import spectrum
 from continuation import continuation
-from solvers.newton import NewtonError
-from channel.steady import solve_steady
+from channel.steady import smallest_area_ratio, solve_steady
 from solvers.timestep import integrate
 from test_branch import COARSE_FOLDS
 from test_hard_cases import C_NEAR_CUSP, CUSP, FOLDS_NEAR_CUSP
@@ -226,20 +226,59 @@ def test_soft_wall_at_low_re(coarse):
     assert 4.0 < st.energy["P"] < 4.8
 
 
-@pytest.mark.parametrize("p_e", [
-    pytest.param(0.0, marks=pytest.mark.xfail(strict=True, raises=ParameterError, reason=(
-        "no steady state on the branch reached from the soft-wall start: going down in Re from "
-        "FLAT_RE = 190 the inflated wall (y_max 3.33) meets a limit point at Re = 115.250 (located by "
-        "an arclength trace from the natural leg's last point, Re 115.264); steady_at's downward leg "
-        "is natural continuation only and raises ParameterError 'the trace down in Re ... stopped at "
-        "Re = 115.26'. A state at Re 100 past that fold, if any, is not looked for"))),
-    pytest.param(4.0, marks=pytest.mark.xfail(strict=True, raises=NewtonError, reason=(
-        "low_re_start's parameter path at Re = 190 (c_lambda 1600 -> 10 geometric, p_e 1.95 -> 4 "
-        "linear) meets a limit point of the steady states in p_e: at c_lambda 16.61 an arclength "
-        "trace in p_e turns at p_e = 3.79799 (y_min 0.391, y_max 1.429); the natural path stepping "
-        "stalls at t = 0.9034 (c_lambda 16.32, p_e 3.802, Newton steps growing to 5e3) and raises "
-        "NewtonError"))),
-])
-def test_soft_wall_external_pressure_extremes(coarse, p_e):
-    st = coarse.steady(SOFT.replace(p_e=p_e))
+def test_soft_wall_no_state_at_re100_without_external_pressure(coarse):
+    """c_lambda = 10, Re = 100, p_e = 0: no steady state on the branch from the soft-wall
+    start.  Down in Re from FLAT_RE = 190 the wall inflates (the transmural pressure grows
+    as 12 (Ld + L/2) / Re); natural continuation stops near the first limit point (at Re
+    115.262 in this module, 117.929 in a fresh process), the arclength trace from there
+    (bifurc.reach._trace_to_target) turns at the limit points Re = 115.24994 and 118.93847
+    (both refined by Newton on the minimally augmented system, step < 1e-10; from the two
+    starts they agree to 3e-13, the inversion point to 2e-12) and
+    heads down in Re again until the spine mesh inverts at Re = 110.74581309 (a triangle's
+    deformed area through zero, located as an event to 1e-12 in the area ratio, ~1e-10 in
+    Re): the wall, y_max 3.31, has moved further than the straight spines can follow, so the
+    states beyond (the trace went on, measured, to three more limit points, 106.653 the
+    lowest Re, and stalled at Re 111.73 with inverted elements) are no flow.  Pinned to 1e-8
+    (the last digit given; the locators and the two starts agree far below it)."""
+    with pytest.raises(ParameterError) as err:
+        coarse.steady(SOFT.replace(p_e=0.0))
+    found, text = err.value.found, str(err.value)
+    print(text, found)
+    assert text.startswith("no steady state at Re = 100 (c_lambda = 10, p_e = 0): the trace down in "
+                           "Re from the start at Re = 190")
+    assert ("arclength): limit points passed at Re = 115.2499, 118.9385; the mesh inverts at Re = "
+            "110.7458 (y_max 3.313" in text)
+    assert found["folds"] == pytest.approx([115.24993649, 118.93847061], abs=1e-8)
+    assert found["stop"] == "mesh inverts"
+    assert found["stopped_at"] == pytest.approx(110.74581309, abs=1e-8)
+    assert 100.0 < found["stopped_at"] < min(found["folds"])     # below the first fold, above the target
+    assert 3.2 < found["y_max"] < 3.4
+
+
+def test_soft_wall_high_external_pressure_past_its_limit_points_in_p_e(coarse):
+    """c_lambda = 10, Re = 100, p_e = 4.  No low-Re start exists: the parameter path at
+    FLAT_RE (c_lambda 1600 -> 10, p_e 1.95 -> 4) meets a limit point in p_e near 3.80 and
+    stalls (NewtonError).  At Re 190 itself the trace in p_e from 1.95 wanders through 23
+    limit points in p_e between 2.09 and 3.03 (a collapsed soft wall, y_min ~ 0.5, measured)
+    without reaching 4 in 400 steps; so steady_at (bifurc.reach._by_external_pressure)
+    takes the p_e = 1.95 state at the target Re 100 (the inflated upper branch, y_max 3.32)
+    and traces in p_e there: two limit points, p_e = 3.99360413 (y_max 1.637) and
+    3.95470345 (y_max 1.472), then p_e = 4 is crossed on the third piece of the S, named
+    "lower" (one branch on per limit point, as in Re).  Measured: y_min 0.974322, y_max
+    1.502270 (the pressure on the wall straddles p_e: 3.9985 at the beam start, 4.0793 at
+    its midpoint, 3.5342 at its end; the wall bulges out and dips in), P 4.61482, residual 3e-15,
+    consistent imbalance -4e-16, published 1.4e-5.  The folds agree to 4e-12 between a run
+    from the polished and from the unpolished p_e = 1.95 state; pinned to 1e-8."""
+    from bifurc.reach import steady_at
+    par = SOFT.replace(p_e=4.0)
+    U, label, info = steady_at(coarse, par)
+    st = coarse.steady(par, guess=U)
+    print(label, info, {k: st.observables[k] for k in ("y_min", "y_max")}, st.energy["P"],
+          st.newton["residual"], st.energy["imbalance_consistent"], st.energy["imbalance"])
     assert st.newton["residual"] < 1e-9 and abs(st.energy["imbalance_consistent"]) < 1e-9
+    assert label == "lower" and info["start_re"] == 190.0 and info["folds"] == []
+    assert info["p_e_folds"] == pytest.approx([3.99360413, 3.95470345], abs=1e-8)
+    assert st.observables["y_min"] == pytest.approx(0.974322, abs=1e-6)
+    assert st.observables["y_max"] == pytest.approx(1.502270, abs=1e-6)
+    assert st.energy["P"] == pytest.approx(4.61482, abs=1e-5)
+    assert smallest_area_ratio(coarse.model, st.U) > 0.5

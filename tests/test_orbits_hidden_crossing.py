@@ -16,7 +16,8 @@ until the smallest computed |mu| < 0.5, and the crossing is found at p*(N).
 import numpy as np
 from scipy.optimize import brentq
 
-from solvers.orbit_family import continue_orbits, crossing_value
+from solvers.orbit_events import crossing_value
+from solvers.orbit_family import continue_orbits
 from solvers.orbits import solve_orbit, step_schedule
 
 B_PAIR = 2.3

@@ -13,7 +13,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from solvers.orbit_family import HopfPoint, continue_orbits, cycle_from_hopf, fit_log_period
+from solvers.orbit_events import fit_log_period
+from solvers.orbit_family import HopfPoint, continue_orbits, cycle_from_hopf
 from solvers.orbits import solve_orbit
 
 

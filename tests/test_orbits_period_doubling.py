@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from solvers.orbit_family import continue_orbits, crossing_value, cycle_from_period_doubling, locate_crossing
+from solvers.orbit_events import crossing_value, locate_crossing
+from solvers.orbit_family import continue_orbits, cycle_from_period_doubling
 from solvers.orbits import Trajectory, solve_orbit
 
 A = B = 0.2

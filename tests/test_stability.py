@@ -21,7 +21,9 @@ class Brusselator:
     def __init__(self, N=60, A=1.0, d1=0.02, d2=0.05):
         self.N, self.A, self.d1, self.d2 = N, A, d1, d2
         h = 1.0 / (N + 1)
-        self.lap = sp.diags([np.ones(N - 1), -2 * np.ones(N), np.ones(N - 1)], [-1, 0, 1]) / h**2
+        # CSR, not DIA: the Jacobian must extend to complex states (complex-step second
+        # derivatives of the Hopf system), and DIA + complex DIA fails in place
+        self.lap = sp.diags([np.ones(N - 1), -2 * np.ones(N), np.ones(N - 1)], [-1, 0, 1]).tocsr() / h**2
         lam1 = 4 / h**2 * np.sin(np.pi * h / 2) ** 2         # smallest -Laplacian eigenvalue
         self.b_hopf = 1 + A**2 + (d1 + d2) * lam1
         det = (self.b_hopf - 1 - d1 * lam1) * (-A**2 - d2 * lam1) + A**2 * self.b_hopf
@@ -91,6 +93,96 @@ def test_hopf_of_the_brusselator_located(backend):
     phi = h.data["eigenvector_real"] + 1j * h.data["eigenvector_imag"]
     r = -pb.jacobian(h.state, h.param) @ phi - 1j * h.data["omega"] * (pb.mass(h.state, h.param) @ phi)
     assert np.linalg.norm(r) < 1e-6 * np.linalg.norm(phi)
+
+
+def test_a_crossing_that_regula_falsi_cannot_locate_is_found_by_the_hopf_system():
+    """Every fixed-parameter Newton of the regula falsi fails (as a long step on the fine
+    channel may make it): the crossing is then located by Newton on the Hopf system
+    (u, b, omega) from the nearer end of the step, at the exact Hopf point of the discrete
+    Brusselator, with its eigenvector."""
+    from solvers.newton import NewtonError, NewtonResult
+
+    class NewtonFails(CrossingMonitor):
+        def _point(self, a, b, sigma, guess):
+            raise NewtonError("made to fail", NewtonResult(x=guess, converged=False,
+                                                           iterations=0, residual=np.inf))
+
+    pb = Brusselator()
+    b0 = pb.b_hopf - 0.3
+    cache = SpectrumCache(pb, nev=4, band=(1.0, 3), backend="arpack")
+    monitor = NewtonFails(cache, (pb.steady(b0), b0), tol=1e-9)
+    prm = ContinuationParameters(method="natural", ds=0.5, ds_max=0.5, p_max=b0 + 0.5,
+                                 max_steps=3, detect_folds=False)
+    branch = continuation(pb, pb.steady(b0), b0, prm, callback=monitor)
+    hopf = [s for s in branch.special_points if s.kind == "hopf"]
+    assert len(branch) == 2 and len(hopf) == 1 and monitor.located == 1
+    # the step also holds a real crossing (b = 2.6945, the first spatial mode): a branch
+    # point has no such fallback and stays reported, with the reason
+    missed = [s for s in branch.special_points if s.name == "crossing_not_located"]
+    assert monitor.failed == 1 and len(missed) == 1
+    assert missed[0].data["kind_expected"] == "branch_point"
+    assert "fixed-parameter Newton failed" in missed[0].data["reason"]
+    h = hopf[0]
+    assert "Hopf system" in h.data["method"] and "fixed-parameter Newton failed" in h.data["method"]
+    assert h.param == pytest.approx(pb.b_hopf, abs=1e-12)        # measured 2e-15
+    assert h.data["omega"] == pytest.approx(pb.omega_hopf, rel=1e-10)  # 3.5e-12
+    assert abs(h.data["mu_real"]) <= 1e-12 and h.data["stability"] == "lost"
+    np.testing.assert_allclose(h.state, pb.steady(pb.b_hopf), atol=1e-10)
+    phi = h.data["eigenvector_real"] + 1j * h.data["eigenvector_imag"]
+    r = -pb.jacobian(h.state, h.param) @ phi - 1j * h.data["omega"] * (pb.mass(h.state, h.param) @ phi)
+    assert np.linalg.norm(r) < 1e-8 * np.linalg.norm(phi)
+
+
+def test_a_regula_falsi_stalled_by_noisy_states_hands_over_to_the_hopf_system():
+    """Each fixed-parameter state carries an error of 1e-7 (as the fine channel's fixed-Re
+    Newton leaves them): Re mu is then known to ~1e-7 only, regula falsi stalls above the
+    tolerance 1e-10, and after STALL_EVALUATIONS evaluations without progress the Hopf
+    system takes over and lands on the exact Hopf point."""
+    from bifurc.crossings import STALL_EVALUATIONS
+
+    class NoisyStates(CrossingMonitor):
+        calls = 0
+
+        def _point(self, a, b, sigma, guess):
+            u, p = super()._point(a, b, sigma, guess)
+            NoisyStates.calls += 1
+            noise = np.random.default_rng(NoisyStates.calls).standard_normal(u.size)
+            return u + 1e-7 * noise / np.max(np.abs(noise)), p
+
+    pb = Brusselator()
+    b0 = pb.b_hopf - 0.3
+    cache = SpectrumCache(pb, nev=4, band=(1.0, 3), backend="arpack")
+    monitor = NoisyStates(cache, (pb.steady(b0), b0), tol=1e-10)
+    prm = ContinuationParameters(method="natural", ds=0.5, ds_max=0.5, p_max=b0 + 0.5,
+                                 max_steps=3, detect_folds=False)
+    branch = continuation(pb, pb.steady(b0), b0, prm, callback=monitor)
+    h = [s for s in branch.special_points if s.kind == "hopf"]
+    assert len(h) == 1
+    h = h[0]
+    assert "regula falsi stalled at |Re mu|" in h.data["method"]
+    assert h.data["evaluations"] < 12 and h.data["evaluations"] > STALL_EVALUATIONS
+    assert h.param == pytest.approx(pb.b_hopf, abs=1e-12)
+    assert h.data["omega"] == pytest.approx(pb.omega_hopf, rel=1e-10)
+
+
+def test_hopf_newton_from_a_distance_and_its_refusals():
+    """hopf_newton from 0.3 away in b and 10 % off in omega converges to the exact Hopf
+    point; the monitor's fallback refuses a result outside the step."""
+    from bifurc.crossings import hopf_newton
+    pb = Brusselator()
+    b0 = pb.b_hopf + 0.3
+    u, b, omega, phi, iterations = hopf_newton(pb, pb.steady(b0), b0, 1.1 * pb.omega_hopf)
+    assert iterations <= 8
+    assert b == pytest.approx(pb.b_hopf, abs=1e-10)
+    assert omega == pytest.approx(pb.omega_hopf, rel=1e-10)
+    r = -pb.jacobian(u, b) @ phi - 1j * omega * (pb.mass(u, b) @ phi)
+    assert np.linalg.norm(r) < 1e-8 and abs(np.linalg.norm(phi) - 1) < 1e-12
+    cache = SpectrumCache(pb, nev=4, band=(1.0, 3), backend="arpack")
+    monitor = CrossingMonitor(cache, (pb.steady(b0), b0))
+    mu = -0.1 + 1j * pb.omega_hopf
+    a, c = (pb.steady(b0), b0, None), (pb.steady(b0 + 0.2), b0 + 0.2, None)   # a step past it
+    found, why = monitor._hopf_system(a, c, mu, mu, (0.1, pb.steady(b0), b0, mu))
+    assert found is None and "outside the step" in why
 
 
 class CrossingPairs:
@@ -257,5 +349,8 @@ def test_a_crossing_that_is_not_located_is_still_reported(tmp_path):
         assert s.data["bracket"] == [0.8, 1.3] and s.data["kind_expected"] == "hopf"
     assert sorted(round(s.data["mu_b"][1], 6) for s in missed) == [0.7, 1.3, 2.1]
     assert sorted(s.data["stability"] for s in missed) == ["gained", "lost", "lost"]
+    for s in missed:         # why: regula falsi lost the eigenvalue, and so did the Hopf system's check
+        assert s.data["reason"].startswith("no eigenvalue found near the tracked one at ")
+        assert "the Hopf system: at " in s.data["reason"]
     rows = [r for r in branch_summary(branch)["special_points"] if r["kind"] == "crossing_not_located"]
     assert len(rows) == 3
