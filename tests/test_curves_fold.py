@@ -244,13 +244,16 @@ def test_killed_fold_curve_resumes_point_by_point(tmp_path, kill_after):
 def test_refined_solve_stops_at_the_rounding_level():
     """Refinement with the LU of a nearby matrix: where eps cond(A) ~ 1e-12 the updates stall
     above tol = 1e-13 |x| (a fresh LU is no better), and the solution is accepted, accurate
-    to eps cond; where they stall above rounding_floor (cond 1e6) it is refused."""
+    to eps cond; where they stall above rounding_floor (cond 1e8: at 7e-10 |x|) it is
+    refused.  (cond 1e6 stalls at 0.8-1.4e-11 |x|, right at the floor 1e-11: refused with
+    the numpy/scipy of 2026-12-15, accepted with numpy 2.4.6 / scipy 1.17.1, so it tests
+    nothing but the rounding of one BLAS.)"""
     from continuation.twoparam import ComplexSuperLU, refined_solve
     rng = np.random.default_rng(0)
     n = 200
     Q, _ = np.linalg.qr(rng.standard_normal((n, n)))
     b = rng.standard_normal(n)
-    for cond, accepted in ((1e4, True), (1e6, False)):
+    for cond, accepted in ((1e4, True), (1e8, False)):
         A = (Q * np.logspace(0, -np.log10(cond), n)) @ Q.T
         nearby = A + 1e-5 / cond * rng.standard_normal((n, n)) / np.sqrt(n)
         factor = ComplexSuperLU(sp.csc_matrix(A))
