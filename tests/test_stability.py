@@ -95,6 +95,18 @@ def test_hopf_of_the_brusselator_located(backend):
     assert np.linalg.norm(r) < 1e-6 * np.linalg.norm(phi)
 
 
+def _one_step_across_the_hopf_point(monitor_class, tol):
+    """(problem, monitor, branch): the Brusselator continued in b by one natural step of 0.5
+    from 0.3 below its Hopf point, watched by a monitor of monitor_class."""
+    pb = Brusselator()
+    b0 = pb.b_hopf - 0.3
+    cache = SpectrumCache(pb, nev=4, band=(1.0, 3), backend="arpack")
+    monitor = monitor_class(cache, (pb.steady(b0), b0), tol=tol)
+    prm = ContinuationParameters(method="natural", ds=0.5, ds_max=0.5, p_max=b0 + 0.5,
+                                 max_steps=3, detect_folds=False)
+    return pb, monitor, continuation(pb, pb.steady(b0), b0, prm, callback=monitor)
+
+
 def test_a_crossing_that_regula_falsi_cannot_locate_is_found_by_the_hopf_system():
     """Every fixed-parameter Newton of the regula falsi fails (as a long step on the fine
     channel may make it): the crossing is then located by Newton on the Hopf system
@@ -107,13 +119,7 @@ def test_a_crossing_that_regula_falsi_cannot_locate_is_found_by_the_hopf_system(
             raise NewtonError("made to fail", NewtonResult(x=guess, converged=False,
                                                            iterations=0, residual=np.inf))
 
-    pb = Brusselator()
-    b0 = pb.b_hopf - 0.3
-    cache = SpectrumCache(pb, nev=4, band=(1.0, 3), backend="arpack")
-    monitor = NewtonFails(cache, (pb.steady(b0), b0), tol=1e-9)
-    prm = ContinuationParameters(method="natural", ds=0.5, ds_max=0.5, p_max=b0 + 0.5,
-                                 max_steps=3, detect_folds=False)
-    branch = continuation(pb, pb.steady(b0), b0, prm, callback=monitor)
+    pb, monitor, branch = _one_step_across_the_hopf_point(NewtonFails, tol=1e-9)
     hopf = [s for s in branch.special_points if s.kind == "hopf"]
     assert len(branch) == 2 and len(hopf) == 1 and monitor.located == 1
     # the step also holds a real crossing (b = 2.6945, the first spatial mode): a branch
@@ -149,13 +155,7 @@ def test_a_regula_falsi_stalled_by_noisy_states_hands_over_to_the_hopf_system():
             noise = np.random.default_rng(NoisyStates.calls).standard_normal(u.size)
             return u + 1e-7 * noise / np.max(np.abs(noise)), p
 
-    pb = Brusselator()
-    b0 = pb.b_hopf - 0.3
-    cache = SpectrumCache(pb, nev=4, band=(1.0, 3), backend="arpack")
-    monitor = NoisyStates(cache, (pb.steady(b0), b0), tol=1e-10)
-    prm = ContinuationParameters(method="natural", ds=0.5, ds_max=0.5, p_max=b0 + 0.5,
-                                 max_steps=3, detect_folds=False)
-    branch = continuation(pb, pb.steady(b0), b0, prm, callback=monitor)
+    pb, monitor, branch = _one_step_across_the_hopf_point(NoisyStates, tol=1e-10)
     h = [s for s in branch.special_points if s.kind == "hopf"]
     assert len(h) == 1
     h = h[0]
