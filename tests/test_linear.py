@@ -57,3 +57,69 @@ def test_singular_matrix_raises():
 def test_bad_backend_name():
     with pytest.raises(ValueError, match="backend must be one of"):
         linear.factorize(sp.eye(3), "mumps")
+
+
+@pytest.mark.skipif("pardiso" not in linear.available_backends(), reason="no MKL")
+def test_patterns_differing_by_a_few_entries_share_one_analysis(monkeypatch):
+    """A bordered matrix whose dense border gains or loses exact zeros (the Hopf curve's M
+    did, one new symbolic analysis and handle per curve point): each is factorised in a
+    known pattern holding it, or in the union of the two, and every solve is exact."""
+    created = []
+    init = linear._PardisoPattern.__init__
+    monkeypatch.setattr(linear._PardisoPattern, "__init__",
+                        lambda self, A, c, slots=4: (created.append(A.nnz), init(self, A, c, slots))[1])
+    monkeypatch.setattr(linear, "_PATTERNS", {})
+    rng = np.random.default_rng(3)
+    A = saddle()
+    n = A.shape[0]
+
+    def bordered(zeros, shift):
+        border = 1.0 + rng.random(n)
+        border[zeros] = 0.0                                    # exact zeros: dropped entries
+        column = sp.csc_matrix(border.reshape(n, 1))
+        row = sp.csr_matrix(border.reshape(1, n))
+        return sp.bmat([[A + shift * sp.eye(n), column], [row, None]], format="csr")
+
+    family = [bordered([], 0.05), bordered([5, 17], 0.1), bordered([17], 0.2),
+              bordered([3], 0.3), bordered([], 0.4 + 0.2j), bordered([5, 17, 3], 0.5 + 0.1j)]
+    patterns = {(M.nnz, M.indptr.tobytes(), M.indices.tobytes()) for M in family[:4]}
+    assert len(patterns) == 4                                  # four different real patterns
+    b = rng.standard_normal(n + 1)
+    for M in family:
+        lu = linear.factorize(M)
+        for transpose, MM in ((False, M), (True, M.T)):
+            x = lu.solve(b, transpose)
+            assert np.linalg.norm(MM @ x - b) <= 1e-10 * np.linalg.norm(b) * max(1.0, np.linalg.norm(x))
+    # real: the full pattern, then three subsets of it; complex: the full one, then a subset
+    assert created == [family[0].nnz, family[4].nnz]
+
+
+@pytest.mark.skipif("pardiso" not in linear.available_backends(), reason="no MKL")
+def test_a_pattern_with_new_entries_gets_the_union(monkeypatch):
+    """A near pattern that is not a subset: one new analysis of the union of the two, in
+    which both and their subsets then factorise."""
+    created = []
+    init = linear._PardisoPattern.__init__
+    monkeypatch.setattr(linear._PardisoPattern, "__init__",
+                        lambda self, A, c, slots=4: (created.append(A.nnz), init(self, A, c, slots))[1])
+    monkeypatch.setattr(linear, "_PATTERNS", {})
+    A = saddle()
+    n = A.shape[0]
+    rows, cols = A.nonzero()
+    off = np.flatnonzero(rows != cols)[:2]                     # two stored off-diagonal entries
+
+    def without(k):
+        M = A.tolil()
+        M[rows[k], cols[k]] = 0.0
+        M = sp.csr_matrix(M)
+        M.eliminate_zeros()                                     # not stored
+        assert M.nnz == A.nnz - 1
+        return M
+    first, second = without(off[0]), without(off[1])
+    third = sp.csr_matrix(A)
+    b = np.arange(1.0, n + 1)
+    for M in (first, second, third, first, second):
+        x = linear.factorize(M).solve(b)
+        assert np.linalg.norm(M @ x - b) <= 1e-10 * np.linalg.norm(b) * max(1.0, np.linalg.norm(x))
+    union_nnz = len(set(zip(*first.nonzero())) | set(zip(*second.nonzero())))
+    assert created == [first.nnz, union_nnz]
