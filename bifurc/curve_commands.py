@@ -19,7 +19,9 @@ Newton iterations, LUs, seconds), flushed also when stdout is a file or a pipe.
 
 add_curve_commands(sub) registers both on the subparsers object of bifurc.cli.
 JSON: {"curves": [{kind, points: [{re, c_lambda, ...}], stop_reason, statistics}],
-"special_points": [{kind, name, c_lambda, re, curve, converged}], "folds"/"hopf", "cost"}.
+"special_points": [{kind, name, c_lambda, re, curve, converged}], "folds"/"hopf", "cost"};
+neutral's double-Hopf points (kind "double_hopf") also carry curves [i, j], omega, omega2,
+newton_iterations, residual and crossing_estimate (bifurc.curves.double_hopf_rows).
 """
 from __future__ import annotations
 
@@ -181,6 +183,8 @@ def _report(result, kind, args):
                   f"at c_lambda {lowest['c_lambda']:.6g}")
     for sp in result["special_points"]:
         extra = f"  omega = {sp['omega']:.6f}" if "omega" in sp else ""
+        if "omega2" in sp:
+            extra += f" and {sp['omega2']:.6f} (curves {sp['curves'][0]}, {sp['curves'][1]})"
         if "real_eigenvalue" in sp:
             extra += f"  real eigenvalue {sp['real_eigenvalue']:.3e}"
         print(f"  {sp['name']:12s} curve {sp['curve']}: c_lambda = {sp['c_lambda']:.6f}  "

@@ -19,7 +19,7 @@ from .params import ParameterError, check_positive
 from .problem import ChannelProblem
 
 __all__ = ["ChannelTwoParameters", "fold_curve_of_channel", "neutral_curves", "curve_points",
-           "checkpoint_paths", "NearAxisSpectrum"]
+           "checkpoint_paths", "NearAxisSpectrum", "double_hopf_rows"]
 
 
 class NearAxisSpectrum:
@@ -132,12 +132,13 @@ class ChannelTwoParameters:
         return self.channel.observables(u)
 
 
-def _curve_parameters(c_lo, c_hi, direction, ds, max_steps, re_bounds, save_path=None):
+def _curve_parameters(c_lo, c_hi, direction, ds, max_steps, re_bounds, save_path=None,
+                      store_states="special"):
     bounds = {"p1": re_bounds} if re_bounds is not None else {}
     return ContinuationParameters(ds=ds, ds_min=1e-4, ds_max=50 * ds, direction=direction,
                                   p_min=c_lo, p_max=c_hi, max_steps=max_steps, newton_tol=1e-9,
                                   max_newton_iterations=8, observable_bounds=bounds,
-                                  save_path=save_path, store_states="special")
+                                  save_path=save_path, store_states=store_states)
 
 
 def curve_points(branch, kind):
@@ -289,6 +290,33 @@ def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=
             "seconds": time.perf_counter() - t0}
 
 
+def double_hopf_rows(problem, curves, log=None):
+    """Special-point rows of the double-Hopf points where two of the neutral curves cross
+    (continuation.doublehopf: polyline crossings with distinct omegas, each refined by
+    Newton on the double-Hopf system); a crossing whose Newton fails is reported with
+    kind "double_hopf_failed" and its interpolated (Re, c_lambda), never as located."""
+    from continuation import double_hopf_points
+    t0, lu0 = time.perf_counter(), problem.factorizations
+    rows = []
+    for r in double_hopf_points(problem, curves):
+        row = {"kind": r["kind"], "name": r["kind"], "c_lambda": r["p2"], "re": r["p1"],
+               "curve": r["curves"][0], "curves": list(r["curves"]), "converged": r["converged"],
+               "omega": abs(r["omega1"]), "omega2": abs(r["omega2"]),
+               "newton_iterations": r["iterations"], "residual": r["residual_norm"],
+               "crossing_estimate": {"re": r["crossing"]["p1"], "c_lambda": r["crossing"]["p2"]}}
+        if not r["converged"]:
+            row["reason"] = r["reason"]
+        rows.append(row)
+        if log:
+            log(f"double-Hopf, curves {r['curves']}: Re {r['p1']:.6f}, c_lambda {r['p2']:.6f}, "
+                f"omega {abs(r['omega1']):.6f} and {abs(r['omega2']):.6f} "
+                f"({'located' if r['converged'] else 'NOT converged: ' + r['reason']})")
+    if rows and log:
+        log(f"double-Hopf location: {problem.factorizations - lu0} LU, "
+            f"{time.perf_counter() - t0:.0f} s")
+    return rows
+
+
 def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
                    c_lambda_range=(10.0, 4000.0), re_max=1000.0, ds=5.0, max_steps=300,
                    stability=None, callback=None, log=None, trace_ds=1.0, u0=None,
@@ -302,7 +330,9 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
     fold_curve_of_channel (a trace killed before its end is traced again; curves go on).
     zero_hopf: None (no zero-Hopf test: spectrum=False), or a dict of NearAxisSpectrum
     options (nev, backend, offset; {} for the defaults): each curve then gets the zero-Hopf
-    event (a real eigenvalue through 0), at 1 real + 1 complex LU per test evaluation."""
+    event (a real eigenvalue through 0), at 1 real + 1 complex LU per test evaluation.
+    Where two curves cross with different omegas, the double-Hopf point is located
+    (double_hopf_rows) and added to special_points."""
     from continuation import continuation
     from .branches import continuation_parameters, steady_on_branch
     from .crossings import CrossingMonitor
@@ -347,8 +377,10 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
                     branch, _ = hopf_curve(problem, u, re, c, float(extra[0]), None,
                                            resume=path, **weights)
                 else:
+                    # every state kept (one state per point, small beside an LU): where
+                    # two curves cross, the double-Hopf Newton starts from interpolated ones
                     prm = _curve_parameters(lo, hi, direction, ds, max_steps, (1e-3, re_max),
-                                            path)
+                                            path, store_states="all")
                     branch, _ = hopf_curve(problem, h.state, h.param, float(c_lambda),
                                            abs(h.data["omega"]), prm, **weights)
             except Exception as exc:             # a numerical failure ends this curve only
@@ -362,8 +394,9 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
     elapsed = time.perf_counter() - t_curves
     points = sum(b.statistics["accepted_steps"] for b in curves)
     lus = sum(b.statistics["lu_factorizations"] for b in curves)
+    specials = [row for i, b in enumerate(curves) for row in _special_rows(b, i)]
+    specials += double_hopf_rows(problem, curves, log)
     return {"hopf": [(h.param, abs(h.data["omega"])) for h in hopfs], "trace": trace,
-            "curves": curves,
-            "special_points": [row for i, b in enumerate(curves) for row in _special_rows(b, i)],
+            "curves": curves, "special_points": specials,
             "accepted_points": points, "lu": lus, "lu_per_point": lus / max(points, 1),
             "seconds_per_point": elapsed / max(points, 1), "seconds": time.perf_counter() - t0}

@@ -173,8 +173,10 @@ def plot_curves(summary, path, title=None):
             if kind == "fold":
                 pieces += _monotone_pieces(c, re)
         for sp in s.get("special_points", []):
-            if sp["kind"] in ("cusp", "bt", "zero_hopf", "neutral_saddle") and sp.get("re") is not None:
-                style = {"cusp": "k*", "bt": "ms", "zero_hopf": "gD", "neutral_saddle": "cv"}[sp["kind"]]
+            if sp["kind"] in ("cusp", "bt", "zero_hopf", "neutral_saddle", "double_hopf") \
+                    and sp.get("re") is not None:
+                style = {"cusp": "k*", "bt": "ms", "zero_hopf": "gD", "neutral_saddle": "cv",
+                         "double_hopf": "rP"}[sp["kind"]]
                 text = f"{sp['kind']} ({sp['re']:.2f}, {sp['c_lambda']:.1f})"
                 ax.plot(sp["re"], sp["c_lambda"], style, ms=11, label=text)
     if len(pieces) >= 2:           # three steady states where two fold pieces cover c_lambda

@@ -23,6 +23,7 @@ Example:
 """
 from .branch import Branch, SpecialPoint
 from .codim2 import fold_curve, fold_curve_events, hopf_curve, hopf_curve_events
+from .doublehopf import DoubleHopfSystem, curve_crossings, double_hopf_point, double_hopf_points
 from .engine import ContinuationError, continuation
 from .events import Event, FoldEvent
 from .fold import FoldRefinement, refine_fold
@@ -36,4 +37,5 @@ __all__ = ["Branch", "SpecialPoint", "ContinuationParameters", "continuation",
            "ContinuationError", "Event", "FoldEvent", "refine_fold", "FoldRefinement",
            "ContinuationProblem", "FunctionProblem", "SuperLUFactorization", "Tangent",
            "fold_curve", "hopf_curve", "fold_curve_events", "hopf_curve_events",
-           "FoldCurveProblem", "HopfCurveProblem", "TwoParameterProblem"]
+           "FoldCurveProblem", "HopfCurveProblem", "TwoParameterProblem",
+           "DoubleHopfSystem", "curve_crossings", "double_hopf_point", "double_hopf_points"]
