@@ -133,7 +133,8 @@ def test_curve_commands_need_their_arguments(tmp_path, capsys):
 @pytest.mark.slow
 def test_neutral_curve_from_the_lower_branch_hopf(tmp_path):
     """c_lambda = 100, lower branch: the Hopf point near Re 430 (omega about 0.9, REFERENCE.md)
-    continued over c_lambda 80 - 130, resumed after a kill."""
+    continued over c_lambda 80 - 130; the same run killed after 3 curve points and resumed
+    gives every curve point again."""
     path = tmp_path / "neutral.json"
     assert main(["neutral", "--c-lambda", "100", "--re-start", "420", "--re-stop", "440",
                  "--c-lambda-range", "80,130", "--mesh", "coarse", "--backend", "arpack",
@@ -150,6 +151,39 @@ def test_neutral_curve_from_the_lower_branch_hopf(tmp_path):
         assert all(80 - 1e-6 <= q["c_lambda"] <= 130 + 1e-6 for q in curve["points"])
     omegas = np.array([q["omega"] for c in summary["curves"] for q in c["points"]])
     assert np.all(omegas > 0)
+    # killed after 3 curve points and resumed: every point of every curve as in the run above
+    killed = tmp_path / "killed.json"
+    progress = curve_commands._progress
+
+    def killing_progress(kind, after=3):
+        shown, count = progress(kind), {"n": 0}
+
+        def callback(branch):
+            shown(branch)
+            count["n"] += 1
+            if count["n"] == after:
+                raise KeyboardInterrupt
+        return callback
+    curve_commands._progress = killing_progress
+    try:
+        assert main(["neutral", "--c-lambda", "100", "--re-start", "420", "--re-stop", "440",
+                     "--c-lambda-range", "80,130", "--mesh", "coarse", "--backend", "arpack",
+                     "--out", str(killed)]) == 130
+    finally:
+        curve_commands._progress = progress
+    with open(killed) as f:
+        assert not json.load(f)["finished"]
+    assert main(["neutral", "--resume", str(killed)]) == 0
+    with open(killed) as f:
+        resumed = json.load(f)
+    assert resumed["finished"] and resumed["hopf"] == summary["hopf"]
+    assert len(resumed["curves"]) == len(summary["curves"])
+    for ref, new in zip(summary["curves"], resumed["curves"]):
+        assert len(new["points"]) == len(ref["points"])
+        for a, b in zip(ref["points"], new["points"]):
+            assert b["c_lambda"] == pytest.approx(a["c_lambda"], rel=1e-8, abs=1e-8)
+            assert b["re"] == pytest.approx(a["re"], rel=1e-9)
+            assert b["omega"] == pytest.approx(a["omega"], rel=1e-9)
 
 
 def test_curve_commands_take_the_model_options(tmp_path, capsys):
