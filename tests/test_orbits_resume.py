@@ -338,3 +338,19 @@ def test_orbit_resume_input_errors(tmp_path, capsys):
                        (["orbit", "--resume", str(garbage)], "is not the family checkpoint of `bifurc orbit`")]:
         assert main(argv) == 2
         assert word in one_line(capsys.readouterr().err)
+
+
+def test_arnoldi_multipliers_repeat_bitwise():
+    """floquet_multipliers by ARPACK from its fixed start vector: the same monodromy gives
+    the same bits on every call (a resumed family repeats its multipliers), and they are
+    the leading eigenvalues of the matrix."""
+    from types import SimpleNamespace
+    from solvers.orbits import floquet_multipliers
+    rng = np.random.default_rng(1)
+    M = rng.standard_normal((200, 200)) / np.sqrt(200)
+    traj = SimpleNamespace(states=np.zeros((2, 200)), tangent=lambda v: M @ v)
+    first = floquet_multipliers(traj, k=6, dense_limit=10)
+    assert np.array_equal(first, floquet_multipliers(traj, k=6, dense_limit=10))
+    exact = np.linalg.eigvals(M)
+    exact = exact[np.argsort(-np.abs(exact))][:first.size]
+    assert np.allclose(np.sort(np.abs(first)), np.sort(np.abs(exact)), rtol=1e-9)
