@@ -194,7 +194,6 @@ class _PardisoPattern:
         # and refines itself only when needed
         self.iparm[7] = 0
         self.complex_, self.nnz = complex_, A.nnz
-        self.keys, self.aliases = None, {}            # entry keys, embedded patterns (_pattern_for)
         self.ia = np.ascontiguousarray(A.indptr, dtype=np.int32)
         self.ja = np.ascontiguousarray(A.indices, dtype=np.int32)
         self.data0 = np.ascontiguousarray(A.data, dtype=self.dtype)   # kept alive with the handle
@@ -225,88 +224,41 @@ class _PardisoPattern:
 
 _PATTERNS = {}     # (n, nnz, complex, hash of indptr and indices) -> _PardisoPattern
 NEAR_PATTERN_RTOL = 0.01   # nnz within this fraction: the same matrix family (see _pattern_for)
-_ALIASES = 4               # patterns remembered per handle as embedded in it
 
 
 def _key(A, complex_):
     return (A.shape[0], A.nnz, complex_, hash(A.indptr.tobytes()), hash(A.indices.tobytes()))
 
 
-def _entry_keys(indptr, indices, n):
-    """row * n + column of every stored entry: increasing for sorted CSR indices."""
-    rows = np.repeat(np.arange(len(indptr) - 1, dtype=np.int64), np.diff(indptr))
-    return rows * n + np.asarray(indices, dtype=np.int64)
-
-
-def _embedding(pat, A, key):
-    """Positions of A's entries in pat's pattern, or None if A has an entry pat lacks."""
-    positions = pat.aliases.get(key)
-    if positions is None:
-        if pat.keys is None:
-            pat.keys = _entry_keys(pat.ia, pat.ja, pat.n)
-        keys = _entry_keys(A.indptr, A.indices, pat.n)
-        positions = np.minimum(np.searchsorted(pat.keys, keys), pat.keys.size - 1)
-        if not np.array_equal(pat.keys[positions], keys):
-            return None
-        positions = positions.astype(np.int32)
-        pat.aliases[key] = positions
-        while len(pat.aliases) > _ALIASES:
-            pat.aliases.pop(next(iter(pat.aliases)))
-    return positions
-
-
 def _pattern_for(A, complex_):
-    """(handle, values): a PARDISO handle whose pattern holds A's, and A's values in it.
+    """The PARDISO handle for A's sparsity pattern: a known one, or a new one analysed from A.
 
     A matrix family whose pattern changes by a few entries (a bordered matrix whose dense
-    border vector gains or loses an exact zero, J - i omega B where entries cancel) would
-    otherwise get a new symbolic analysis, and a new handle holding memory, per matrix:
-    measured on the coarse Hopf curve, one per point (nnz 435034, 435038, 435028, ...), and
-    on fine about 3 GB more per curve point. So a matrix whose pattern is not known is
-    factorised in a known one of the same size and type with nnz within NEAR_PATTERN_RTOL
-    that contains it (its missing entries explicit zeros), or in a new handle for the union
-    of the two patterns, which then replaces the old one."""
+    border gains or loses an exact zero: the Hopf curve's M did at every point, nnz 435034,
+    435038, 435028, ... on coarse) gets a new handle per matrix. Handles of the same size and
+    type with nnz within NEAR_PATTERN_RTOL and no live factorisation are dropped then (their
+    symbolic analysis and memory freed at once): before, up to six such dead handles were
+    kept, and memory grew from point to point. The handles are not shared across patterns:
+    factorising A in another matrix's analysis (its matching and scaling come from that
+    matrix's values) makes the result depend on what was factorised before, and a resumed
+    curve then drifts from the uninterrupted one (measured: the coarse fold curve's c_lambda
+    off by 1.3e-4 after the kill point)."""
     key = _key(A, complex_)
     pat = _PATTERNS.get(key)
     if pat is not None and pat.free:
-        return pat, A.data
+        return pat
     if pat is None:
-        near = [(k, p) for k, p in _PATTERNS.items()
-                if p.n == A.shape[0] and p.complex_ == complex_ and p.free
+        dead = [k for k, p in _PATTERNS.items()
+                if p.n == A.shape[0] and p.complex_ == complex_ and len(p.free) == p.slots
                 and abs(p.nnz - A.nnz) <= NEAR_PATTERN_RTOL * A.nnz]
-        for k, other in reversed(near):
-            positions = _embedding(other, A, key)
-            if positions is not None:
-                data = np.zeros(other.nnz, dtype=other.dtype)
-                data[positions] = A.data
-                return other, data
-        if near:                                   # the union of A's and the latest near one
-            k, other = near[-1]
-            if other.keys is None:
-                other.keys = _entry_keys(other.ia, other.ja, other.n)
-            keys = np.union1d(other.keys, _entry_keys(A.indptr, A.indices, other.n))
-            n = other.n
-            indptr = np.concatenate([[0], np.cumsum(np.bincount(keys // n, minlength=n))])
-            union = sp.csr_matrix((np.zeros(keys.size, dtype=other.dtype), keys % n, indptr),
-                                  shape=A.shape)
-            union.data[np.searchsorted(keys, _entry_keys(A.indptr, A.indices, n))] = A.data
+        for k in dead:
             _PATTERNS.pop(k)
-            pat = _PardisoPattern(union, complex_)
-            pat.keys = keys
-            _PATTERNS[_key(union, complex_)] = pat
-            return pat, _embed_values(pat, A, key)
     pat = _PardisoPattern(A, complex_)
     if key not in _PATTERNS or not _PATTERNS[key].free:
         _PATTERNS[key] = pat
         while len(_PATTERNS) > 6:                 # keep a few patterns only
             _PATTERNS.pop(next(iter(_PATTERNS)))
-    return pat, A.data
-
-
-def _embed_values(pat, A, key):
-    data = np.zeros(pat.nnz, dtype=pat.dtype)
-    data[_embedding(pat, A, key)] = A.data
-    return data
+    return pat
 
 
 class PardisoFactorization(Factorization):
@@ -315,10 +267,9 @@ class PardisoFactorization(Factorization):
     def _factor(self, A):
         self._release()
         A.sort_indices()
-        pat, values = _pattern_for(A, np.iscomplexobj(A.data))
-        self._pattern = pat
+        self._pattern = pat = _pattern_for(A, np.iscomplexobj(A.data))
         self._slot = pat.free.pop(0)
-        self._data = np.ascontiguousarray(values, dtype=pat.dtype)
+        self._data = np.ascontiguousarray(A.data, dtype=pat.dtype)
         pat.call(22, self._data, self._slot)
 
     def _fallback(self, b, transpose, eta):
@@ -329,7 +280,6 @@ class PardisoFactorization(Factorization):
             FACTOR_STATS["reanalyses"] += 1
             self._release()
             self._pattern = _PardisoPattern(self._A, np.iscomplexobj(self._data), slots=1)
-            self._data = np.ascontiguousarray(self._A.data, dtype=self._pattern.dtype)   # own pattern
             self._slot = self._pattern.free.pop(0)
             self._pattern.call(22, self._data, self._slot)
             self._private = True

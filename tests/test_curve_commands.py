@@ -76,15 +76,10 @@ def test_fold_curve_passes_the_folds_and_ends_at_the_cusp(reference_run, coarse,
     assert len(below) == 2 and len(above) == 0, (below, above)
 
 
-@pytest.mark.slow
-def test_killed_fold_curve_resumes_without_losing_a_point(reference_run, tmp_path, monkeypatch):
-    _, reference = reference_run
-    path = tmp_path / "killed.json"
-    progress = curve_commands._progress
-
-    def killing_progress(kind, after=4):
-        shown = progress(kind)
-        count = {"n": 0}
+def _killing(progress, after):
+    """A curve_commands._progress that interrupts the run (as Ctrl-C) after `after` points."""
+    def killing_progress(kind):
+        shown, count = progress(kind), {"n": 0}
 
         def callback(branch):
             shown(branch)
@@ -92,7 +87,15 @@ def test_killed_fold_curve_resumes_without_losing_a_point(reference_run, tmp_pat
             if count["n"] == after:
                 raise KeyboardInterrupt
         return callback
-    monkeypatch.setattr(curve_commands, "_progress", killing_progress)
+    return killing_progress
+
+
+@pytest.mark.slow
+def test_killed_fold_curve_resumes_without_losing_a_point(reference_run, tmp_path, monkeypatch):
+    _, reference = reference_run
+    path = tmp_path / "killed.json"
+    progress = curve_commands._progress
+    monkeypatch.setattr(curve_commands, "_progress", _killing(progress, after=4))
     assert _foldcurve(path) == 130                       # killed after 4 curve points
     with open(path) as f:
         record = json.load(f)
@@ -154,17 +157,7 @@ def test_neutral_curve_from_the_lower_branch_hopf(tmp_path):
     # killed after 3 curve points and resumed: every point of every curve as in the run above
     killed = tmp_path / "killed.json"
     progress = curve_commands._progress
-
-    def killing_progress(kind, after=3):
-        shown, count = progress(kind), {"n": 0}
-
-        def callback(branch):
-            shown(branch)
-            count["n"] += 1
-            if count["n"] == after:
-                raise KeyboardInterrupt
-        return callback
-    curve_commands._progress = killing_progress
+    curve_commands._progress = _killing(progress, after=3)
     try:
         assert main(["neutral", "--c-lambda", "100", "--re-start", "420", "--re-stop", "440",
                      "--c-lambda-range", "80,130", "--mesh", "coarse", "--backend", "arpack",

@@ -59,67 +59,53 @@ def test_bad_backend_name():
         linear.factorize(sp.eye(3), "mumps")
 
 
-@pytest.mark.skipif("pardiso" not in linear.available_backends(), reason="no MKL")
-def test_patterns_differing_by_a_few_entries_share_one_analysis(monkeypatch):
-    """A bordered matrix whose dense border gains or loses exact zeros (the Hopf curve's M
-    did, one new symbolic analysis and handle per curve point): each is factorised in a
-    known pattern holding it, or in the union of the two, and every solve is exact."""
-    created = []
-    init = linear._PardisoPattern.__init__
-    monkeypatch.setattr(linear._PardisoPattern, "__init__",
-                        lambda self, A, c, slots=4: (created.append(A.nnz), init(self, A, c, slots))[1])
-    monkeypatch.setattr(linear, "_PATTERNS", {})
-    rng = np.random.default_rng(3)
-    A = saddle()
+def _bordered_family(A, rng):
+    """Bordered matrices [[A + shift I, b], [b^T, 0]] whose dense border b loses a few entries
+    to exact zeros (dropped from the pattern), as the Hopf curve's M did from point to point."""
     n = A.shape[0]
 
     def bordered(zeros, shift):
         border = 1.0 + rng.random(n)
-        border[zeros] = 0.0                                    # exact zeros: dropped entries
-        column = sp.csc_matrix(border.reshape(n, 1))
-        row = sp.csr_matrix(border.reshape(1, n))
-        return sp.bmat([[A + shift * sp.eye(n), column], [row, None]], format="csr")
-
-    family = [bordered([], 0.05), bordered([5, 17], 0.1), bordered([17], 0.2),
-              bordered([3], 0.3), bordered([], 0.4 + 0.2j), bordered([5, 17, 3], 0.5 + 0.1j)]
-    patterns = {(M.nnz, M.indptr.tobytes(), M.indices.tobytes()) for M in family[:4]}
-    assert len(patterns) == 4                                  # four different real patterns
-    b = rng.standard_normal(n + 1)
-    for M in family:
-        lu = linear.factorize(M)
-        for transpose, MM in ((False, M), (True, M.T)):
-            x = lu.solve(b, transpose)
-            assert np.linalg.norm(MM @ x - b) <= 1e-10 * np.linalg.norm(b) * max(1.0, np.linalg.norm(x))
-    # real: the full pattern, then three subsets of it; complex: the full one, then a subset
-    assert created == [family[0].nnz, family[4].nnz]
+        border[zeros] = 0.0
+        return sp.bmat([[A + shift * sp.eye(n), sp.csc_matrix(border.reshape(n, 1))],
+                        [sp.csr_matrix(border.reshape(1, n)), None]], format="csr")
+    return [bordered([], 0.05), bordered([5, 17], 0.1), bordered([17], 0.2), bordered([3], 0.3)]
 
 
 @pytest.mark.skipif("pardiso" not in linear.available_backends(), reason="no MKL")
-def test_a_pattern_with_new_entries_gets_the_union(monkeypatch):
-    """A near pattern that is not a subset: one new analysis of the union of the two, in
-    which both and their subsets then factorise."""
-    created = []
-    init = linear._PardisoPattern.__init__
-    monkeypatch.setattr(linear._PardisoPattern, "__init__",
-                        lambda self, A, c, slots=4: (created.append(A.nnz), init(self, A, c, slots))[1])
+def test_a_family_of_near_patterns_keeps_no_dead_handles(monkeypatch):
+    """Each new pattern gets its own analysis, and the handles of its family that hold no
+    live factorisation are dropped then: one handle while one factorisation lives (six dead
+    ones were kept before, each with its symbolic analysis: 0.37 GB on fine)."""
     monkeypatch.setattr(linear, "_PATTERNS", {})
-    A = saddle()
-    n = A.shape[0]
-    rows, cols = A.nonzero()
-    off = np.flatnonzero(rows != cols)[:2]                     # two stored off-diagonal entries
+    rng = np.random.default_rng(3)
+    family = _bordered_family(saddle(), rng)
+    assert len({(M.nnz, M.indices.tobytes()) for M in family}) == 4     # four patterns
+    b = rng.standard_normal(family[0].shape[0])
+    live = None
+    for M in family:
+        live = linear.factorize(M)                 # the previous one is released
+        for transpose, MM in ((False, M), (True, M.T)):
+            x = live.solve(b, transpose)
+            assert np.linalg.norm(MM @ x - b) <= 1e-10 * np.linalg.norm(b) * max(1.0, np.linalg.norm(x))
+        assert len(linear._PATTERNS) <= 2         # the live one's and the new one's
+    kept = linear.factorize(family[0])             # two live factorisations: both handles kept
+    linear.factorize(family[1])
+    assert kept.solve(b).shape == b.shape and len(linear._PATTERNS) >= 2
 
-    def without(k):
-        M = A.tolil()
-        M[rows[k], cols[k]] = 0.0
-        M = sp.csr_matrix(M)
-        M.eliminate_zeros()                                     # not stored
-        assert M.nnz == A.nnz - 1
-        return M
-    first, second = without(off[0]), without(off[1])
-    third = sp.csr_matrix(A)
-    b = np.arange(1.0, n + 1)
-    for M in (first, second, third, first, second):
-        x = linear.factorize(M).solve(b)
-        assert np.linalg.norm(M @ x - b) <= 1e-10 * np.linalg.norm(b) * max(1.0, np.linalg.norm(x))
-    union_nnz = len(set(zip(*first.nonzero())) | set(zip(*second.nonzero())))
-    assert created == [first.nnz, union_nnz]
+
+@pytest.mark.skipif("pardiso" not in linear.available_backends(), reason="no MKL")
+def test_a_factorisation_does_not_depend_on_what_came_before(monkeypatch):
+    """The same matrix after two different histories gives the same bits: its analysis is its
+    own. (Factorising it in the analysis of an earlier matrix of a containing pattern made a
+    resumed fold curve drift from the uninterrupted one by 1.3e-4 in c_lambda.)"""
+    rng = np.random.default_rng(4)
+    family = _bordered_family(saddle(), rng)
+    b = rng.standard_normal(family[0].shape[0])
+    monkeypatch.setattr(linear, "_PATTERNS", {})
+    first = linear.factorize(family[0])
+    after_history = linear.factorize(family[1]).solve(b)
+    del first
+    monkeypatch.setattr(linear, "_PATTERNS", {})
+    alone = linear.factorize(family[1]).solve(b)
+    assert np.array_equal(after_history, alone)
