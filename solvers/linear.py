@@ -233,9 +233,9 @@ def _key(A, complex_):
 def _pattern_for(A, complex_):
     """The PARDISO handle for A's sparsity pattern: a known one, or a new one analysed from A.
 
-    A matrix family whose pattern changes by a few entries (a bordered matrix whose dense
-    border gains or loses an exact zero: the Hopf curve's M did at every point, nnz 435034,
-    435038, 435028, ... on coarse) gets a new handle per matrix. Handles of the same size and
+    A matrix family whose pattern changes by a few entries (exact zeros that come and go:
+    the Hopf curve's bordered M did at every point, nnz 435034, 435038, 435028, ... on
+    coarse) gets a new handle per matrix. Handles of the same size and
     type with nnz within NEAR_PATTERN_RTOL and no live factorisation are dropped then (their
     symbolic analysis and memory freed at once): before, up to six such dead handles were
     kept, and memory grew from point to point. The handles are not shared across patterns:
