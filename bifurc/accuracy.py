@@ -241,7 +241,7 @@ def period_ladder(scale, hopf, steps, amplitude=PERIOD_AMPLITUDE, tol=1e-8, log=
             o = solve_orbit(problem, U0, T, re, int(N), phase=(u, -phi.imag),
                             constraint=(e, 0.0, 0.0, amplitude + e @ u), tol=tol,
                             factorize=problem.factorize, dense_limit=0, multipliers=False,
-                            callback=log and (lambda i: log(
+                            callback=log and (lambda i: "gmres_step" in i or log(
                                 f"accuracy: period N = {N}: Newton {i['iteration']}, max|Phi - U0| = "
                                 f"{i['residual']:.2e}, T = {i['T']:.7f}, Re = {i['p']:.6f}")))
         U0, T, re = o.U0, float(o.T), float(o.p)

@@ -294,6 +294,10 @@ def run_orbit(args):
 
 
 def _progress(info):
+    if "gmres_step" in info:
+        print(f"    GMRES {info['gmres_step']}: relative residual {info['gmres_residual']:.2e} "
+              f"(stops at {info['gmres_rtol']:.1e})", file=sys.stderr, flush=True)
+        return
     print(f"  Newton {info['iteration']}: max|Phi - U0| = {info['residual']:.3e}, T = {info['T']:.6f}, "
           f"Re = {info['p']:.6g}, {info['gmres']} GMRES iterations so far", file=sys.stderr, flush=True)
 

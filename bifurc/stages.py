@@ -302,7 +302,8 @@ def compute_orbit(ctx, st, up):
     problem = ChannelOrbitProblem(ch, par)
     omega = i["omega"] or None
     hopf, lam = hopf_point_from_spectrum(U, par.re, sp, omega)
-    progress = lambda d: ctx.log(f"  Newton {d['iteration']}: max|Phi - U0| = {d['residual']:.3e}, T = {d['T']:.6f}")  # noqa: E731
+    progress = lambda d: "gmres_step" in d or ctx.log(  # noqa: E731 (GMRES reports are skipped)
+        f"  Newton {d['iteration']}: max|Phi - U0| = {d['residual']:.3e}, T = {d['T']:.6f}")
     if i["from_hopf"]:
         start, _, _ = channel_cycle_from_hopf(problem, U, par.re, sp, N=i["steps"], amplitude=i["amplitude"],
                                               tol=i["tol"], omega=omega, callback=progress)

@@ -320,6 +320,21 @@ def _set_multipliers(orbit, k, dense_limit, radius=None, k_max=48):
     orbit.trivial_error = float(np.min(np.abs(mu - 1)))
 
 
+FORCING_MAX = 1e-2          # loosest relative GMRES tolerance of a Newton step
+GMRES_REPORT_EVERY = 25     # GMRES iterations between progress reports (callback)
+
+
+def forcing_term(norm_F, tol, gmres_rtol):
+    """Relative GMRES tolerance of a Newton step whose residual F has 2-norm norm_F (inexact
+    Newton): GMRES's residual, at most rtol norm_F = 0.1 tol, is the linearised next F, so
+    the linear error adds at most 0.1 tol to the next max|Phi - U0|, the step is as good as
+    an exact one for reaching tol, and far from the orbit (norm_F >> tol) GMRES stops early.
+    Never tighter than gmres_rtol, never looser than FORCING_MAX.  (Measured on the medium
+    channel, Re 462, N = 40: one GMRES iteration is 42 solves, 3 s; at rtol 1e-10 the first
+    Newton step had not finished after 25 min.)"""
+    return min(FORCING_MAX, max(gmres_rtol, 0.1 * tol / max(norm_F, tol)))
+
+
 def solve_orbit(problem, U0, T, p, N, *, phase=None, constraint=None, tol=1e-9, max_iterations=20,
                 gmres_rtol=1e-10, gmres_restart=None, start_levels=2, step_tol=1e-14, repeats=1,
                 multipliers=True, n_multipliers=6, multiplier_radius=None, max_multipliers=48,
@@ -331,7 +346,8 @@ def solve_orbit(problem, U0, T, p, N, *, phase=None, constraint=None, tol=1e-9, 
     constraint: None (p fixed) or (c_U, c_T, c_p, value): the extra equation
       <c_U, U0> + c_T T + c_p p = value that frees p (a float); needs problem.parameter_derivative.
     tol: on max|Phi - U0| and on |phase residual| (units of U).  gmres_rtol: relative GMRES
-      tolerance of the bordered solve.  N steps per period; start_levels, step_tol as Trajectory;
+      tolerance of the bordered solve: the tightest one used; each Newton step uses
+      forcing_term(|F|, tol, gmres_rtol).  N steps per period; start_levels, step_tol as Trajectory;
       repeats (step_schedule): T covers that many N-step maps.
     multipliers: compute the Floquet multipliers at the converged orbit (all from the dense
       monodromy if n <= multiplier_dense_limit, else the n_multipliers leading ones by ARPACK;
@@ -341,7 +357,8 @@ def solve_orbit(problem, U0, T, p, N, *, phase=None, constraint=None, tol=1e-9, 
       or the given factorize(A) -> object with solve(b)).
     max_halvings: step damping (a trial step whose map fails or whose residual grows tenfold
       is halved).  callback(info): progress after every residual evaluation (iteration,
-      residual, T, p, GMRES iterations so far).
+      residual, T, p, GMRES iterations so far), and every GMRES_REPORT_EVERY GMRES iterations
+      (iteration, gmres_step, gmres_residual, gmres_rtol).
     Raises OrbitError if Newton does not reach tol in max_iterations.
     """
     if not T > 0:
@@ -393,9 +410,15 @@ def solve_orbit(problem, U0, T, p, N, *, phase=None, constraint=None, tol=1e-9, 
             return np.concatenate(out)
         op = spla.LinearOperator((m, m), matvec=matvec, dtype=float)
         count = [0]
-        dx, info = spla.gmres(op, -F, rtol=gmres_rtol, atol=0.0, restart=gmres_restart or min(m, 200),
-                              maxiter=20, callback=lambda _: count.__setitem__(0, count[0] + 1),
-                              callback_type="pr_norm")
+
+        def gmres_progress(relres, it=it):
+            count[0] += 1
+            if callback and count[0] % GMRES_REPORT_EVERY == 0:
+                callback({"iteration": it, "gmres_step": count[0], "gmres_residual": float(relres),
+                          "gmres_rtol": rtol})
+        rtol = forcing_term(float(np.linalg.norm(F)), tol, gmres_rtol)
+        dx, info = spla.gmres(op, -F, rtol=rtol, atol=0.0, restart=gmres_restart or min(m, 200),
+                              maxiter=20, callback=gmres_progress, callback_type="pr_norm")
         stats.gmres_iterations += count[0]
         stats.newton_iterations += 1
         del op, matvec
