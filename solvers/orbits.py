@@ -410,13 +410,13 @@ def solve_orbit(problem, U0, T, p, N, *, phase=None, constraint=None, tol=1e-9, 
             return np.concatenate(out)
         op = spla.LinearOperator((m, m), matvec=matvec, dtype=float)
         count = [0]
+        rtol = forcing_term(float(np.linalg.norm(F)), tol, gmres_rtol)
 
-        def gmres_progress(relres, it=it):
+        def gmres_progress(relres, it=it, rtol=rtol):
             count[0] += 1
             if callback and count[0] % GMRES_REPORT_EVERY == 0:
                 callback({"iteration": it, "gmres_step": count[0], "gmres_residual": float(relres),
                           "gmres_rtol": rtol})
-        rtol = forcing_term(float(np.linalg.norm(F)), tol, gmres_rtol)
         dx, info = spla.gmres(op, -F, rtol=rtol, atol=0.0, restart=gmres_restart or min(m, 200),
                               maxiter=20, callback=gmres_progress, callback_type="pr_norm")
         stats.gmres_iterations += count[0]
