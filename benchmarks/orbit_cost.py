@@ -12,7 +12,8 @@ factorisations = LU equivalents, solves, GMRES iterations, seconds).  For orbit 
  2. integrates `bifurc cycle`'s DAE (bifurc.cycles.ChannelDAE, solvers.timestep.integrate,
     run_cycle's Newton tolerance) from the orbit's U0 with dt = T/N for PERIODS periods
     (default 3): period and p_mid amplitude of the last complete cycle
-    (bifurc.cycles.oscillation about the orbit's mean p_mid) against the orbit's, and the integration's cost per period
+    (bifurc.cycles.oscillation about the orbit's mean p_mid) against the orbit's, the same for the wall
+    sample of largest amplitude (agreement_wall), and the integration's cost per period
     (steps, factorisations, solves, seconds);
  3. estimates the periods `bifurc cycle --start hopf` needs from its start (largest beam
     displacement 1e-3 along the eigenvector) to 1 % of this cycle's amplitude, with the
@@ -111,6 +112,21 @@ def main(path, index=None, periods=3):
                             "amplitude": last["amplitude"],
                             "amplitude_rel": last["amplitude"] / row["p_mid_amplitude"] - 1,
                             "state_return": float(np.max(np.abs(run.U - U0)))}
+    # the same for the wall sample with the largest orbit amplitude: on medium the critical
+    # mode is a wall mode whose p_mid signal is small (1.7e-6 at Re 464.4), and transients of
+    # the weakly damped modes (12 multipliers above 0.93) move p_mid's crossings by ~1 %
+    wall = data["wall"][index]                                   # (N + k + 1, WALL_SAMPLES)
+    j = int(np.argmax(np.ptp(wall, axis=0)))
+    t_orbit = data["t"][index]
+    from bifurc.cycles import period_average
+    mean_j = period_average(t_orbit, wall[:, j], 0.0, T)
+    cyc_w = oscillation(run.series["t"], run.series[f"wall_{j:03d}"], mean_j)
+    if cyc_w:
+        amp_j = float(np.ptp(wall[:, j]) / 2)
+        out["agreement_wall"] = {"sample": j, "l": float(data["l"][j]), "orbit_amplitude": amp_j,
+                                 "cycles": [{k: c[k] for k in ("period", "amplitude")} for c in cyc_w],
+                                 "period_rel": cyc_w[-1]["period"] / T - 1,
+                                 "amplitude_rel": cyc_w[-1]["amplitude"] / amp_j - 1}
     if periods_needed is not None:
         out["to_reach_cycle"] = {
             "estimate": "Stuart-Landau from mu_r", "beam_amplitude": R, "start_amplitude": 1e-3,

@@ -6,8 +6,10 @@
     bifurc orbit --resume F [--json F2]
 
 The steady state at RE on the branch and its leading complex eigenpair (ARPACK, band
---band; with --omega the pair nearest i W) give the start: with --from-hopf the cycle of amplitude A along the eigenvector is
-solved with Re free (and again at A/2: the amplitude law Re - Re_0 = a A^2 and the radial
+--band; with --omega the pair nearest i W) give the start: with --from-hopf the N-step period
+map's Hopf point is located first (secant in Re on the mode's growth rate under the map,
+bifurc.orbits.map_hopf_state; BDF2 damping puts it past the equations' one), and there the
+cycle of amplitude A along the eigenvector is solved with Re free (and again at A/2: the amplitude law Re - Re_0 = a A^2 and the radial
 multiplier give the criticality); without it, the guess U + A Re(phi), T = 2 pi / omega is
 solved at fixed RE.  --continue-to continues the cycle family in Re (first step --ds).  Every
 converged orbit gets a row: Re, T, p_mid mean and amplitude, leading multipliers, and the
@@ -23,7 +25,6 @@ progress.  Units: all dimensionless.
 from __future__ import annotations
 
 import json
-import os
 import sys
 import time
 
@@ -39,7 +40,8 @@ def add_orbit_command(sub):
     p = sub.add_parser("orbit", help="a limit cycle as a periodic orbit: Newton on the BDF2 period "
                        "map, Floquet multipliers, Hopf start, continuation in Re")
     p.add_argument("--branch", default="lower", help="steady branch: upper, intermediate or lower (default)")
-    p.add_argument("--from-hopf", action="store_true", help="amplitude fixed, Re free (Hopf start)")
+    p.add_argument("--from-hopf", action="store_true", help="amplitude fixed, Re free (Hopf start), "
+                   "from the period map's Hopf point (located first by secant in Re from RE)")
     p.add_argument("--continue-to", type=float, metavar="RE2", help="continue the family to Re = RE2")
     p.add_argument("--steps", type=int, default=100, help="BDF2 steps per period (>= 10; default 100)")
     p.add_argument("--amplitude", type=float, default=0.05, help="start amplitude along the unit "
@@ -105,20 +107,6 @@ def _print_table(rows):
               f"{txt[0]:>19} {txt[1]:>19} {str(r['stable']):>6} {x['P']:+11.4e} {x['F']:+11.4e} {x['D']:+11.4e}")
 
 
-def _special_row(d):
-    """JSON view of a special point of the family (solvers.orbit_family.continue_orbits): kind,
-    Re, T, arclength, bracketing points, leading multipliers, refined (an orbit was converged
-    there) and the test function |mu| - 1 of the crossing multiplier (None at a fold)."""
-    from solvers.orbit_events import crossing_value
-    mu = d.get("multipliers")
-    row = {k: v for k, v in d.items() if k not in ("orbit", "multipliers")}
-    row["multipliers"] = [[float(z.real), float(z.imag)] for z in (mu if mu is not None else [])]
-    row["refined"] = d.get("orbit") is not None
-    row["test_function"] = (crossing_value(np.asarray(mu), d["kind"])
-                            if mu is not None and d["kind"] in ("period_doubling", "neimark_sacker") else None)
-    return row
-
-
 def _multiplier_options(args):
     """solve_orbit's multiplier options from --multipliers and --multiplier-radius."""
     return dict(n_multipliers=args.multipliers, multiplier_radius=args.multiplier_radius or None)
@@ -140,18 +128,6 @@ def _orbit_from_file(args, problem, progress):
     print(f"  from {args.from_orbit}, orbit {k}: Re = {ps[k]:.6f}, T = {Ts[k]:.6f}")
     return channel_orbit(problem, U0s[k], float(Ts[k]), float(ps[k]), N=args.steps, tol=args.tol,
                          callback=progress, **_multiplier_options(args))
-
-
-# the `orbit` options a family checkpoint records (with the model's); a resume takes them from it
-RECORDED = ("branch", "from_hopf", "continue_to", "steps", "amplitude", "tol", "ds", "grow_to", "from_orbit",
-            "orbit_index", "omega", "multipliers", "multiplier_radius", "band")
-
-
-def orbit_record(args, params_info, mesh):
-    """{dest: value} of the options a family checkpoint records: the model's (params_info of the
-    start's steady state, mesh level) and RECORDED."""
-    from .resume_check import model_record
-    return {**model_record(params_info, mesh), **{k: getattr(args, k) for k in RECORDED}}
 
 
 def _check_args(args):
@@ -211,10 +187,11 @@ class _OrbitRun:
 
 def run_orbit(args):
     if args.resume is not None:
-        return _resume_orbit(args)
+        from .orbit_family_commands import resume_orbit
+        return resume_orbit(args)
     from .channel import Channel
     from .commands import _band, _params_from
-    from .orbits import (ChannelOrbitProblem, channel_cycle_from_hopf, channel_orbit, grow_from_hopf,
+    from .orbits import (ChannelOrbitProblem, channel_orbit, grow_from_hopf,
                          hopf_point_from_spectrum, measure_lu, orbit_cost)
     from .problem import ChannelProblem
     from .reach import steady_at
@@ -233,8 +210,14 @@ def run_orbit(args):
     print(f"  leading complex eigenvalue {lam.real:+.6f} {lam.imag:+.6f}i (T = 2 pi / omega = "
           f"{2 * np.pi / lam.imag:.5f}); one LU of the step matrix {lu['lu_seconds']:.2f} s, one solve "
           f"{lu['solve_seconds']:.3f} s")
+    sigma_h, T_h = _discrete_mode(lam, args.steps)
+    start_re, map_hopf = par.re, None
+    if args.from_hopf and not args.from_orbit:
+        U, start_re, sp, lam, map_hopf = _locate_map_hopf(ch, par, U, sp, lam, args)
+        hopf, lam = hopf_point_from_spectrum(U, start_re, sp, lam.imag)
     out = {"params": ch.params_info(par), "mesh": ch.mesh_info(), "branch": label,
            "eigenvalue": [float(lam.real), float(lam.imag)], "steps": args.steps, "lu": lu,
+           "discrete_mode": {"growth_rate": sigma_h, "period": T_h}, "map_hopf": map_hopf,
            "multiplier_options": {"initial": args.multipliers, "radius": args.multiplier_radius or None,
                                   "max": 48}, "orbits": []}
     run = _OrbitRun(args, ch, problem, out, U)
@@ -250,6 +233,10 @@ def run_orbit(args):
         if "hopf_start" not in meta or meta["steps"] != args.steps:
             raise ParameterError(f"from-orbit: {args.from_orbit} is not a --from-hopf run with "
                                  f"--steps {args.steps}")
+        if "criticality" not in meta["hopf_start"]:
+            raise ParameterError(f"from-orbit: the Hopf start of {args.from_orbit} did not finish (it holds "
+                                 f"{len(meta['orbits'])} of its 2 orbits): start from one of them with "
+                                 f"--orbit-index K")
         hs = meta["hopf_start"]
         out["hopf_start"] = {**hs, "file": args.from_orbit}
         points = list(zip(hs["amplitudes"][::-1], hs["re"][::-1]))
@@ -257,9 +244,7 @@ def run_orbit(args):
         print(f"  from {args.from_orbit}: Re = {orbit.p:.6f}, T = {T_file:.6f}, amplitude {points[-1][0]:g}; "
               f"Hopf start {hs['criticality']}, Re_0 = {hs['re_hopf_estimate']:.6g}")
     elif args.from_hopf:
-        start, _, seconds = channel_cycle_from_hopf(problem, U, par.re, sp, N=args.steps,
-                                                    amplitude=args.amplitude, tol=args.tol, omega=args.omega,
-                                                    callback=_progress, **mopts)
+        start, seconds = _hopf_start(args, run, U, start_re, sp, lam.imag, mopts)
         orbit = start.orbit
         out["hopf_start"] = {"amplitudes": list(start.amplitudes), "re": list(start.parameters),
                              "law": start.law, "re_hopf_estimate": start.hopf_estimate,
@@ -273,10 +258,8 @@ def run_orbit(args):
     else:
         orbit = channel_orbit(problem, U + args.amplitude * hopf.phi.real, 2 * np.pi / hopf.omega,
                               par.re, N=args.steps, tol=args.tol, callback=_progress, **mopts)
-    if not args.from_orbit or args.orbit_index is not None:
-        # the first orbit's own counts (the A/2 orbit of a Hopf start is not included)
-        run.record(orbit.trajectory, orbit.multipliers, "hopf_start" if args.from_hopf and not args.from_orbit
-                   else "orbit", orbit_cost(orbit.stats, time.perf_counter() - t0))
+    if args.orbit_index is not None or not (args.from_orbit or args.from_hopf):
+        run.record(orbit.trajectory, orbit.multipliers, "orbit", orbit_cost(orbit.stats, time.perf_counter() - t0))
     if args.grow_to is not None:
         if points is None:
             raise ParameterError("grow-to needs --from-hopf or --from-orbit")
@@ -289,8 +272,66 @@ def run_orbit(args):
     if not hasattr(orbit, "trajectory"):
         raise ParameterError("from-orbit needs --grow-to (the file's orbit has no trajectory here)")
     if args.continue_to is not None:
-        _family(args, run, orbit.stats, orbit=orbit)
+        from .orbit_family_commands import orbit_family
+        orbit_family(args, run, orbit.stats, orbit=orbit)
     return _finish(run)
+
+
+def _discrete_mode(lam, N):
+    """The leading mode under the N-step period map (solvers.map_hopf.discrete_growth_rate),
+    printed: BDF2 damps it, so the map's Hopf point lies past the equations'."""
+    from solvers.map_hopf import discrete_growth_rate
+    sigma_h, T_h = discrete_growth_rate(lam, N)
+    print(f"  under {N} BDF2 steps a period it grows at {sigma_h:+.6f} (T = {T_h:.5f}): the period "
+          f"map's Hopf point is where this is 0")
+    return sigma_h, T_h
+
+
+def _locate_map_hopf(ch, par, U, sp, lam, args):
+    """A Hopf start begins at the period map's Hopf point (bifurc.orbits.map_hopf_state), where
+    its small cycles are born: from the equations' Hopf point (2 in Re before it on the medium
+    channel at N = 40) Newton wandered in Re.  If the secant fails, the start is at --re."""
+    from solvers.orbits import OrbitError
+    from .commands import _band
+    from .orbits import map_hopf_state
+    log = lambda m: print(m, file=sys.stderr, flush=True)
+    try:
+        V, p, sp_h, lam_h, history = map_hopf_state(ch, par, U, sp, lam, args.steps, _band(args.band), log)
+    except (OrbitError, ValueError) as err:
+        print(f"  warning: the period map's Hopf point was not found ({err}); the start is at "
+              f"Re = {par.re:g}", file=sys.stderr)
+        return U, par.re, sp, lam, None
+    rates = ", ".join(f"{r:+.2e} at {q:.4f}" for q, _, r in history)
+    print(f"  the {args.steps}-step map's Hopf point: Re = {p.re:.6f} (its growth rate {rates}); the start is there")
+    return V, p.re, sp_h, lam_h, {"re": p.re, "eigenvalue": [lam_h.real, lam_h.imag], "from_re": par.re,
+                                  "evaluations": [[q, l.real, l.imag, r] for q, l, r in history]}
+
+
+def _hopf_start(args, run, U, re, sp, omega, mopts):
+    """The two orbits (A, A/2) of a Hopf start, each recorded and written as it converges: a
+    failure or a kill during the A/2 solve keeps the A orbit (an hour's work on medium)."""
+    from .commands import failure_names
+    from .orbits import channel_cycle_from_hopf, orbit_cost
+    mark = [time.perf_counter()]
+
+    def converged(A, orbit):
+        hs = run.out.setdefault("hopf_start", {"amplitudes": [], "re": []})
+        hs["amplitudes"].append(float(A))
+        hs["re"].append(float(orbit.p))
+        run.record(orbit.trajectory, orbit.multipliers, "hopf_start" if len(hs["re"]) == 1 else "hopf_start A/2",
+                   orbit_cost(orbit.stats, time.perf_counter() - mark[0]))
+        mark[0] = time.perf_counter()
+
+    def saved_text():
+        n = len(run.rows)
+        return (f"the {n} orbit{'s' * (n != 1)} converged so far {'are' if n != 1 else 'is'} saved in "
+                f"{args.out} (start from it with --from-orbit {args.out} --orbit-index 0)"
+                if args.out and n else "nothing was saved")
+    with failure_names(lambda: f"Hopf start ({len(run.rows)} of 2 orbits converged)", saved_text):
+        start, _, seconds = channel_cycle_from_hopf(run.problem, U, re, sp, N=args.steps, amplitude=args.amplitude,
+                                                    tol=args.tol, omega=omega, callback=_progress,
+                                                    on_orbit=converged, **mopts)
+    return start, seconds
 
 
 def _progress(info):
@@ -307,111 +348,3 @@ def _finish(run):
     _print_table(run.rows)
     run.write()
     return 0
-
-
-def _family(args, run, stats, orbit=None, resume=None, saved=None):
-    """The family from `orbit` to --continue-to (or from a checkpoint: resume = (state, family),
-    saved = its CLI record), a row per point; with --out checkpointed after every point in
-    family_checkpoint_path(--out) (the solver's state, the rows so far, the last steady state)."""
-    from solvers.orbit_events import save_family
-    from solvers.orbits import OrbitStats, Trajectory
-    from .commands import failure_names
-    from .orbits import channel_family, family_checkpoint_path, orbit_cost
-    from .storage import _plain
-    problem = run.problem
-    post = OrbitStats(**saved["post"]) if saved else OrbitStats()   # the maps recomputed for the rows
-    found = list(saved["found"]) if saved else []
-    mark = [vars(stats).copy(), time.perf_counter()]
-
-    def point(q):
-        cost = orbit_cost(stats, time.perf_counter() - mark[1], since=mark[0])
-        traj = Trajectory(problem, q.U0, q.T, q.p, args.steps, factorize=problem.factorize,
-                          dense_limit=0, stats=post)
-        run.record(traj, q.multipliers, "family", cost)
-        del traj
-        mark[:] = [vars(stats).copy(), time.perf_counter()]
-
-    def special(d):
-        # as found: a long family run that is stopped keeps its located points
-        found.append(_special_row(d))
-        g = found[-1]["test_function"]
-        how = ("interpolated (refinement failed)" if not found[-1]["refined"] else
-               "refined" + (f", test function {g:+.1e}" if g is not None else ""))
-        print(f"  {d['kind']} at Re {d['p']:.8f} (T {d['T']:.6f}), {how}", flush=True)
-        run.out["family"] = {"stop_reason": None, "special": found}
-        run.write()
-    path = family_checkpoint_path(args.out) if args.out else None
-    params = run.out["params"]
-    record = orbit_record(args, params, run.ch.level)
-
-    def checkpoint(state, family):
-        meta = {"command": "orbit", "params": params, "record": record, "orbits": len(run.rows),
-                "found": found, "post": vars(post)}
-        save_family(path, state, family, extra={"meta": json.dumps(_plain(meta)), "steady": run.steady[-1]})
-    if path:
-        print(f"  family checkpoint {path}, rewritten after every point (resume with bifurc orbit "
-              f"--resume {args.out})", flush=True)
-
-    def saved_text():
-        where = f"the {len(run.rows)} orbits computed are saved in {args.out}" if args.out else "nothing was saved"
-        return where + (f" (family checkpoint {path}: resume with --resume {args.out})" if path else "")
-    with failure_names(lambda: f"orbit family after Re = {run.rows[-1]['p']:.6g} ({len(run.rows)} orbits)"
-                       if run.rows else "orbit family", saved_text):
-        family = channel_family(problem, orbit, args.continue_to, ds=args.ds, tol=args.tol, callback=point,
-                                on_special=special, checkpoint=checkpoint if path else None, resume=resume,
-                                stats=stats, **_multiplier_options(args))
-    run.out["family"] = {"stop_reason": family.stop_reason, "stats": family.stats,
-                         "postprocessing": orbit_cost(post), "special": found}
-    print(f"  family: {len(family.points)} orbits, stop: {family.stop_reason}, special points: "
-          + ("; ".join(f"{d['kind']} at Re {d['p']:.5f} (T {d['T']:.5f})" for d in found) or "none"))
-
-
-def _resume_orbit(args):
-    """`bifurc orbit --resume F`: the family of the run whose --out was F, from its checkpoint
-    (family_checkpoint_path(F)) with the run's settings; given options must agree with them."""
-    from solvers.orbit_events import load_family
-    from solvers.orbits import OrbitStats
-    from .channel import Channel
-    from .commands import _band
-    from .orbits import ChannelOrbitProblem, family_checkpoint_path, load_orbit_file
-    from .params import parameters_from_info
-    from .resume_check import refuse_contradictions
-    path = args.resume
-    ckpt = family_checkpoint_path(path)
-    if not os.path.isfile(path):
-        raise ParameterError(f"--resume: no such file {path}")
-    if not os.path.isfile(ckpt):
-        raise ParameterError(f"--resume: {path} has no family checkpoint ({ckpt} is missing; "
-                             f"`bifurc orbit --continue-to RE2 --out {path}` writes it)")
-    try:
-        state, family, extra = load_family(ckpt)
-        saved = json.loads(extra["meta"])
-        if saved.get("command") != "orbit":
-            raise ValueError("another command's checkpoint")
-        record, params, n_rows, U_steady = saved["record"], saved["params"], saved["orbits"], extra["steady"]
-    except Exception as err:            # any failure to read it: not a checkpoint of this command
-        raise ParameterError(f"--resume: {ckpt} is not the family checkpoint of `bifurc orbit` "
-                             f"({type(err).__name__})") from None
-    refuse_contradictions(args, record, normalize={"band": _band})
-    for k in RECORDED:
-        setattr(args, k, record[k])
-    args.out = path
-    try:
-        out, series, U0s, walls = load_orbit_file(path, n_rows)
-    except Exception as err:
-        raise ParameterError(f"--resume: {path} is not the orbit file of {ckpt} ({type(err).__name__}: "
-                             f"{str(err).splitlines()[0] if str(err) else ''})") from None
-    if saved["found"]:
-        out["family"] = {"stop_reason": None, "special": saved["found"]}
-    else:
-        out.pop("family", None)
-    par = parameters_from_info(params)
-    ch = Channel(check_level(record["mesh"]), wall_inertia=par.wall_mass > 0)
-    if ch.model.n != state.x.size - 2:
-        raise ParameterError(f"--resume: {ckpt} has {state.x.size - 2} unknowns, the mesh {ch.model.n}")
-    run = _OrbitRun(args, ch, ChannelOrbitProblem(ch, par), out, U_steady, series, U0s, walls)
-    print(f"periodic orbit family, resuming {path} (checkpoint {ckpt}): {len(family.points)} family points, "
-          f"the last at Re = {state.x[-1]:.6f}, T = {state.x[-2]:.6f}; next step ds = {state.ds:.4g} towards "
-          f"Re = {args.continue_to:g}; mesh {ch.level}, {args.steps} BDF2 steps per period", flush=True)
-    _family(args, run, OrbitStats(**state.stats), resume=(state, family), saved=saved)
-    return _finish(run)

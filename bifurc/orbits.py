@@ -19,7 +19,7 @@ from .problem import PARAMETERS
 
 __all__ = ["ChannelOrbitProblem", "hopf_point_from_spectrum", "orbit_cost", "channel_cycle_from_hopf",
            "channel_orbit", "channel_family", "orbit_series", "orbit_energy", "describe_orbit",
-           "steady_near", "measure_lu", "save_orbits", "grow_from_hopf", "family_checkpoint_path",
+           "steady_near", "map_hopf_state", "measure_lu", "save_orbits", "grow_from_hopf", "family_checkpoint_path",
            "load_orbit_file"]
 
 
@@ -76,6 +76,37 @@ def hopf_point_from_spectrum(U, p, sp, omega=None):
                          f"widen the band (--band) to reach it")
     return HopfPoint(u=np.asarray(U, dtype=float), p=float(p), omega=float(lam.imag),
                      phi=np.asarray(sp.eigenvectors[:, k])), lam
+
+
+def map_hopf_state(channel, par, U, sp, lam, N, band, log=None):
+    """(U_h, par_h, sp_h, lam_h, history): the steady state, parameters, spectrum and critical
+    eigenvalue at the N-step period map's Hopf point in Re (solvers.map_hopf.map_hopf_parameter,
+    secant from par.re, first step 1e-3 Re, stopped at steps <= 1e-4 Re), from the steady
+    state U at par.re, its spectrum sp and the mode lam in it; at each Re the steady state by Newton from the last
+    one and the spectrum (ARPACK, band) with the eigenvalue nearest the last one's frequency.
+    The returned state is the evaluated one nearest the map's Hopf point (within 1e-4 Re);
+    history: (Re, eigenvalue, map growth rate) of every evaluation."""
+    from solvers.map_hopf import map_hopf_parameter
+    from .problem import ChannelProblem
+    from .stability import spectrum
+    at = {float(par.re): (U, par, sp, complex(lam))}
+    last = [U, complex(lam)]
+
+    def eigenvalue_at(re):
+        if re not in at:
+            p = par.replace(re=float(re))
+            V = steady_near(channel, p, last[0])
+            sp = spectrum(ChannelProblem(channel, p), V, p.re, band=band, backend="arpack")
+            _, l = hopf_point_from_spectrum(V, p.re, sp, last[1].imag)
+            at[re] = (V, p, sp, complex(l))
+            last[:] = [V, complex(l)]
+            if log:
+                log(f"  Re = {re:.6f}: eigenvalue {l.real:+.6f} {l.imag:+.6f}i")
+        return at[re][3]
+    re_h, history = map_hopf_parameter(eigenvalue_at, par.re, 1e-3 * par.re, N, tol=1e-4 * abs(par.re))
+    nearest = min(at, key=lambda re: abs(re - re_h))
+    V, p, sp, l = at[nearest]
+    return V, p, sp, l, history
 
 
 def orbit_cost(stats, seconds=None, since=None):

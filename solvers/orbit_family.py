@@ -73,9 +73,12 @@ class HopfStart:
         return float(np.sqrt(ratio))
 
 
-def cycle_from_hopf(problem, hopf: HopfPoint, N, amplitude, **options) -> HopfStart:
+def cycle_from_hopf(problem, hopf: HopfPoint, N, amplitude, on_orbit=None, **options) -> HopfStart:
     """Cycles at amplitudes A and A/2 from a Hopf point; options go to solve_orbit.
     amplitude A: of the guess u_H + A Re(phi) (phi normalised to |phi| = 1, Re phi _|_ Im phi).
+    on_orbit(A, orbit): called as each of the two orbits converges, before the next is solved
+    (its trajectory still held), so that a caller can write it at once: on a large mesh one
+    orbit is an hour's work, and a failure of the A/2 solve must not lose the A orbit.
     The A orbit's factorisations are released (Trajectory.release) before the A/2 orbit is
     solved (memory: one period map's N + k factors at a time; continue_orbits recomputes them)."""
     if not amplitude > 0:
@@ -95,6 +98,8 @@ def cycle_from_hopf(problem, hopf: HopfPoint, N, amplitude, **options) -> HopfSt
             orbits[0].trajectory.release()
         orbits.append(solve_orbit(problem, U0, T, p, N, phase=(u, -phi.imag),
                                   constraint=(e, 0.0, 0.0, A + e @ u), **options))
+        if on_orbit is not None:
+            on_orbit(A, orbits[-1])
     (o1, o2), A = orbits, amplitude
     law = (o1.p - o2.p) / (A ** 2 - (A / 2) ** 2)
     m = o2.nontrivial_multipliers()

@@ -165,6 +165,18 @@ def test_channel_orbit_agrees_with_time_integration():
     start, lam, _ = channel_cycle_from_hopf(problem, U, par.re, sp, N=N, amplitude=0.05)
     orbit = start.orbit
     assert start.criticality == "supercritical" and orbit.stable()
+    # the two-amplitude law's Re_0 is the 40-step map's Hopf point, which the eigenvalues at
+    # 429.9 and 430.35 give independently (discrete_growth_rate = 0, linear in Re between):
+    # measured 430.2720 against the law's 430.273, 0.44 past the equations' 429.8326
+    from solvers.map_hopf import discrete_growth_rate
+    par2 = make_parameters(re=430.35, c_lambda=100)
+    U2 = steady_near(ch, par2, U)
+    sp2 = spectrum(ChannelProblem(ch, par2), U2, par2.re, band=(2, 5), backend="arpack")
+    lam2 = sp2.eigenvalues[np.argmin(np.abs(sp2.eigenvalues - lam))]
+    s1, s2 = discrete_growth_rate(lam, N)[0], discrete_growth_rate(lam2, N)[0]
+    re_map = 429.9 - s1 * (430.35 - 429.9) / (s2 - s1)
+    print(f"\nmap Hopf point from eigenvalues {re_map:.5f}, from the cycles' law {start.hopf_estimate:.5f}")
+    assert s1 < 0 < s2 and abs(re_map - start.hopf_estimate) < 0.01 and re_map - 429.8326 > 0.4
     p_orbit = np.array([ch.observables(V)["p_mid"] for V in orbit.states])
     T, amp = orbit.T, np.ptp(p_orbit) / 2
     par_p = problem.par(orbit.p)
@@ -264,7 +276,7 @@ def test_special_point_rows():
     """The JSON row of a family's special point: multipliers as pairs, refined or not, and the
     test function of the crossing (|mu| - 1 of the real negative multiplier nearest -1 for a
     period doubling, of the complex one nearest the circle for Neimark-Sacker; none at a fold)."""
-    from bifurc.orbit_commands import _special_row
+    from bifurc.orbit_family_commands import _special_row
     mu = np.array([1.0, -1.0 + 3e-9, 0.5 + 0.5j, 0.5 - 0.5j, 0.2])
     pd = _special_row({"kind": "period_doubling", "p": 434.8, "T": 6.88, "between": (0, 1),
                        "orbit": object(), "multipliers": mu})
@@ -274,3 +286,47 @@ def test_special_point_rows():
     assert not ns["refined"] and ns["test_function"] == pytest.approx(np.sqrt(0.5) - 1)
     fold = _special_row({"kind": "fold", "p": 1.0, "T": 1.0, "orbit": None})
     assert fold["test_function"] is None and fold["multipliers"] == []
+
+
+@pytest.mark.slow
+def test_hopf_start_keeps_its_first_orbit_when_the_second_fails(tmp_path, monkeypatch, capsys):
+    """`bifurc orbit --from-hopf --out F`: the start is at the period map's Hopf point; the A
+    orbit is in F (and --json) as soon as it has converged; a failure of the A/2 solve (forced here) ends the run with a message that says
+    so, F holds that orbit alone (kind hopf_start, its Re and period), and --from-orbit F
+    without --orbit-index refuses the unfinished start by name."""
+    import json
+    import solvers.orbit_family as family
+    from bifurc.cli import main
+    from solvers.orbits import OrbitError
+    real, calls = family.solve_orbit, []
+
+    def second_fails(*a, **k):
+        calls.append(1)
+        if len(calls) == 2:
+            raise OrbitError("forced failure of the A/2 orbit")
+        return real(*a, **k)
+    monkeypatch.setattr(family, "solve_orbit", second_fails)
+    out, js = tmp_path / "o.npz", tmp_path / "o.json"
+    code = main(["orbit", "--re", "429.9", "--c-lambda", "100", "--from-hopf", "--steps", "40",
+                 "--amplitude", "0.05", "--multipliers", "4", "--out", str(out), "--json", str(js)])
+    captured = capsys.readouterr()
+    assert code == 1 and len(calls) == 2
+    assert "BDF2 steps a period it grows at" in captured.out
+    # the start is at the 40-step map's Hopf point, located from the eigenvalues by secant from
+    # 429.9: the cycles' two-amplitude law puts it at 430.273 (README, agreement test above)
+    assert "the 40-step map's Hopf point: Re = 430.27" in captured.out
+    assert "Hopf start (1 of 2 orbits converged)" in captured.err and "forced failure" in captured.err
+    assert f"the 1 orbit converged so far is saved in {out}" in captured.err
+    with np.load(out) as f:
+        meta = json.loads(str(f["meta"]))
+        p, T = float(f["p"][0]), float(f["T"][0])
+        assert len(f["T"]) == 1 and f["U0"].shape[0] == 1
+    row = meta["orbits"][0]
+    assert row["kind"] == "hopf_start" and row["p"] == p and row["T"] == T and 429 < p < 432
+    assert meta["hopf_start"] == {"amplitudes": [0.05], "re": [p]}
+    assert abs(meta["map_hopf"]["re"] - 430.273) < 0.01 and meta["map_hopf"]["from_re"] == 429.9
+    assert len(meta["map_hopf"]["evaluations"]) <= 4
+    assert json.loads(js.read_text())["orbits"][0]["T"] == T
+    code = main(["orbit", "--re", "429.9", "--c-lambda", "100", "--from-orbit", str(out), "--steps", "40",
+                 "--grow-to", "0.1"])
+    assert code == 2 and "Hopf start of" in capsys.readouterr().err

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from solvers.orbits import Trajectory, solve_orbit
+from solvers.map_hopf import discrete_growth_rate, discrete_multiplier, map_hopf_parameter
 from solvers.orbit_family import HopfPoint, cycle_from_hopf
 from solvers.timestep import integrate
 from taylor import ratios, taylor_remainders
@@ -183,6 +184,90 @@ def test_start_from_hopf_point_amplitude_law_and_criticality(l3, criticality):
     assert abs(start.amplitude_at(target) - np.sqrt(2 * q_exact)) < 0.02 * np.sqrt(2 * q_exact)
     with pytest.raises(ValueError, match="side"):
         start.amplitude_at(-target)
+
+
+def test_hopf_start_hands_over_each_orbit_as_it_converges():
+    """cycle_from_hopf(on_orbit=...) gets the A orbit before the A/2 solve begins, so a caller
+    that writes it keeps it when the A/2 solve fails (here: the model breaks after the first)."""
+    class Breaks(StuartLandau):
+        broken = False
+
+        def residual(self, u, udot, mu):
+            if self.broken:
+                raise FloatingPointError("the model broke during the A/2 orbit")
+            return super().residual(u, udot, mu)
+    model = Breaks()
+    hopf = HopfPoint(u=np.zeros(2), p=0.0, omega=model.w, phi=np.array([1.0, -1.0j]) / np.sqrt(2))
+    kept = []
+
+    def on_orbit(A, orbit):                   # its trajectory still whole: the caller may describe it
+        kept.append((A, orbit, getattr(orbit.trajectory, "released", False)))
+        model.broken = True
+    with pytest.raises(FloatingPointError, match="A/2"):
+        cycle_from_hopf(model, hopf, N=100, amplitude=0.1, on_orbit=on_orbit)
+    (A, orbit, released), = kept
+    q = radius(orbit)[0] ** 2                   # r^2 = A^2 / 2 (the amplitude constraint), mu = q
+    h = 2 * np.pi / 100
+    assert A == 0.1 and abs(q - A * A / 2) < 1e-10 and abs(orbit.p - q) < 0.1 * h * h and not released
+    # unbroken, both orbits are handed over, in the order A, A/2, and are the start's
+    model.broken, kept[:] = False, []
+    start = cycle_from_hopf(model, hopf, N=100, amplitude=0.1, on_orbit=lambda A, o: kept.append((A, o.p)))
+    assert kept == list(zip(start.amplitudes, start.parameters))
+
+
+class Linear:
+    """u' = [[s, -w], [w, s]] u: the eigenvalues s +- i w."""
+
+    def __init__(self, lam):
+        self.A = np.array([[lam.real, -lam.imag], [lam.imag, lam.real]])
+
+    def residual(self, u, udot, p):
+        return udot - self.A @ u
+
+    def jacobian(self, u, udot, p):
+        return -self.A
+
+    def mass(self, u, p):
+        return np.eye(2)
+
+
+def test_discrete_multiplier_is_the_period_maps_mode():
+    """discrete_multiplier(lam, T, N) against the eigenvalues of the Trajectory's monodromy of a
+    linear system (its graded BDF1/BDF2 start included); discrete_growth_rate's period turns the
+    mode by exactly one cycle, and its rate tends to Re lam as N grows: O(h^3) from the BDF2
+    steps (the ratio 6 and 5.6 per halving at N = 40, 80), O(h^2) from the start's BDF1 step
+    (the ratio tends to 4 beyond N = 600)."""
+    lam = 0.01 + 3.4j
+    for N, T in ((40, 1.01 * 2 * np.pi / 3.4), (12, 2.0)):
+        M = np.column_stack([Trajectory(Linear(lam), e, T, 0.0, N).U_end for e in np.eye(2)])
+        m = discrete_multiplier(lam, T, N)
+        assert np.min(np.abs(np.linalg.eigvals(M) - m)) < 1e-13 * abs(m), (np.linalg.eigvals(M), m)
+    rate, T = discrete_growth_rate(lam, 40)
+    m = discrete_multiplier(lam, T, 40)
+    assert abs(m.imag) < 1e-13 and m.real > 0 and abs(np.log(m.real) / T - rate) < 1e-14
+    gaps = [lam.real - discrete_growth_rate(lam, N)[0] for N in (40, 80, 160)]
+    print("BDF2 damping of 0.01 + 3.4i, N = 40, 80, 160:", gaps)
+    assert gaps[0] > 0 and 5.5 < gaps[0] / gaps[1] < 6.5 and 5 < gaps[1] / gaps[2] < 6
+    with pytest.raises(ValueError, match="Im lam > 0"):
+        discrete_growth_rate(0.1, 40)
+
+
+def test_hopf_start_is_born_where_the_discrete_growth_rate_vanishes():
+    """The two-amplitude law's p_0 (cycle_from_hopf, N = 20: a coarse map) is the mu where
+    discrete_growth_rate(mu + i w, N) = 0, not the ODE's 0: the map's Hopf point, to O(A^4)."""
+    from scipy.optimize import brentq
+    model, N = StuartLandau(), 20
+    hopf = HopfPoint(u=np.zeros(2), p=0.0, omega=model.w, phi=np.array([1.0, -1.0j]) / np.sqrt(2))
+    start = cycle_from_hopf(model, hopf, N=N, amplitude=0.02, tol=1e-12)
+    mu_h = brentq(lambda mu: discrete_growth_rate(mu + 1j * model.w, N)[0], -0.1, 0.1, xtol=1e-15)
+    print("discrete Hopf point", mu_h, "the start's p_0", start.hopf_estimate)
+    assert mu_h > 5e-3 and abs(start.hopf_estimate - mu_h) < 1e-9
+    # map_hopf_parameter's secant from the equations' Hopf point finds it from the eigenvalues
+    p_h, history = map_hopf_parameter(lambda mu: mu + 1j * model.w, 0.0, 1e-3, N, tol=1e-12)
+    print("secant", [(q, r) for q, _, r in history])
+    assert abs(p_h - mu_h) < 1e-13 and len(history) <= 5
+    with pytest.raises(ValueError, match="dp must be nonzero"):
+        map_hopf_parameter(lambda mu: mu + 1j, 0.0, 0.0, N, tol=1e-12)
 
 
 def test_period_map_taylor_ratios_state_period_parameter():

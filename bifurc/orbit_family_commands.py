@@ -1,0 +1,153 @@
+"""`bifurc orbit --continue-to` and `--resume`: the cycle family in Re from the start's orbit,
+checkpointed after every point, and its resume (bifurc/orbit_commands.py runs the start).
+
+With --out F the family's state goes to family_checkpoint_path(F) after every point (solvers.
+orbit_events.save_family: the continuation's state, the number of rows of F it covers, the
+special points found, the last steady state); `bifurc orbit --resume F` continues it with the
+run's settings (RECORDED: an option given with it must agree, else exit 2 naming the difference).
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+
+import numpy as np
+
+from .orbit_commands import _finish, _multiplier_options, _OrbitRun
+from .params import ParameterError, check_level
+
+__all__ = ["RECORDED", "orbit_record", "orbit_family", "resume_orbit"]
+
+def _special_row(d):
+    """JSON view of a special point of the family (solvers.orbit_family.continue_orbits): kind,
+    Re, T, arclength, bracketing points, leading multipliers, refined (an orbit was converged
+    there) and the test function |mu| - 1 of the crossing multiplier (None at a fold)."""
+    from solvers.orbit_events import crossing_value
+    mu = d.get("multipliers")
+    row = {k: v for k, v in d.items() if k not in ("orbit", "multipliers")}
+    row["multipliers"] = [[float(z.real), float(z.imag)] for z in (mu if mu is not None else [])]
+    row["refined"] = d.get("orbit") is not None
+    row["test_function"] = (crossing_value(np.asarray(mu), d["kind"])
+                            if mu is not None and d["kind"] in ("period_doubling", "neimark_sacker") else None)
+    return row
+
+
+# the `orbit` options a family checkpoint records (with the model's); a resume takes them from it
+RECORDED = ("branch", "from_hopf", "continue_to", "steps", "amplitude", "tol", "ds", "grow_to", "from_orbit",
+            "orbit_index", "omega", "multipliers", "multiplier_radius", "band")
+
+
+def orbit_record(args, params_info, mesh):
+    """{dest: value} of the options a family checkpoint records: the model's (params_info of the
+    start's steady state, mesh level) and RECORDED."""
+    from .resume_check import model_record
+    return {**model_record(params_info, mesh), **{k: getattr(args, k) for k in RECORDED}}
+
+
+def orbit_family(args, run, stats, orbit=None, resume=None, saved=None):
+    """The family from `orbit` to --continue-to (or from a checkpoint: resume = (state, family),
+    saved = its CLI record), a row per point; with --out checkpointed after every point in
+    family_checkpoint_path(--out) (the solver's state, the rows so far, the last steady state)."""
+    from solvers.orbit_events import save_family
+    from solvers.orbits import OrbitStats, Trajectory
+    from .commands import failure_names
+    from .orbits import channel_family, family_checkpoint_path, orbit_cost
+    from .storage import _plain
+    problem = run.problem
+    post = OrbitStats(**saved["post"]) if saved else OrbitStats()   # the maps recomputed for the rows
+    found = list(saved["found"]) if saved else []
+    mark = [vars(stats).copy(), time.perf_counter()]
+
+    def point(q):
+        cost = orbit_cost(stats, time.perf_counter() - mark[1], since=mark[0])
+        traj = Trajectory(problem, q.U0, q.T, q.p, args.steps, factorize=problem.factorize,
+                          dense_limit=0, stats=post)
+        run.record(traj, q.multipliers, "family", cost)
+        del traj
+        mark[:] = [vars(stats).copy(), time.perf_counter()]
+
+    def special(d):
+        # as found: a long family run that is stopped keeps its located points
+        found.append(_special_row(d))
+        g = found[-1]["test_function"]
+        how = ("interpolated (refinement failed)" if not found[-1]["refined"] else
+               "refined" + (f", test function {g:+.1e}" if g is not None else ""))
+        print(f"  {d['kind']} at Re {d['p']:.8f} (T {d['T']:.6f}), {how}", flush=True)
+        run.out["family"] = {"stop_reason": None, "special": found}
+        run.write()
+    path = family_checkpoint_path(args.out) if args.out else None
+    params = run.out["params"]
+    record = orbit_record(args, params, run.ch.level)
+
+    def checkpoint(state, family):
+        meta = {"command": "orbit", "params": params, "record": record, "orbits": len(run.rows),
+                "found": found, "post": vars(post)}
+        save_family(path, state, family, extra={"meta": json.dumps(_plain(meta)), "steady": run.steady[-1]})
+    if path:
+        print(f"  family checkpoint {path}, rewritten after every point (resume with bifurc orbit "
+              f"--resume {args.out})", flush=True)
+
+    def saved_text():
+        where = f"the {len(run.rows)} orbits computed are saved in {args.out}" if args.out else "nothing was saved"
+        return where + (f" (family checkpoint {path}: resume with --resume {args.out})" if path else "")
+    with failure_names(lambda: f"orbit family after Re = {run.rows[-1]['p']:.6g} ({len(run.rows)} orbits)"
+                       if run.rows else "orbit family", saved_text):
+        family = channel_family(problem, orbit, args.continue_to, ds=args.ds, tol=args.tol, callback=point,
+                                on_special=special, checkpoint=checkpoint if path else None, resume=resume,
+                                stats=stats, **_multiplier_options(args))
+    run.out["family"] = {"stop_reason": family.stop_reason, "stats": family.stats,
+                         "postprocessing": orbit_cost(post), "special": found}
+    print(f"  family: {len(family.points)} orbits, stop: {family.stop_reason}, special points: "
+          + ("; ".join(f"{d['kind']} at Re {d['p']:.5f} (T {d['T']:.5f})" for d in found) or "none"))
+
+
+def resume_orbit(args):
+    """`bifurc orbit --resume F`: the family of the run whose --out was F, from its checkpoint
+    (family_checkpoint_path(F)) with the run's settings; given options must agree with them."""
+    from solvers.orbit_events import load_family
+    from solvers.orbits import OrbitStats
+    from .channel import Channel
+    from .commands import _band
+    from .orbits import ChannelOrbitProblem, family_checkpoint_path, load_orbit_file
+    from .params import parameters_from_info
+    from .resume_check import refuse_contradictions
+    path = args.resume
+    ckpt = family_checkpoint_path(path)
+    if not os.path.isfile(path):
+        raise ParameterError(f"--resume: no such file {path}")
+    if not os.path.isfile(ckpt):
+        raise ParameterError(f"--resume: {path} has no family checkpoint ({ckpt} is missing; "
+                             f"`bifurc orbit --continue-to RE2 --out {path}` writes it)")
+    try:
+        state, family, extra = load_family(ckpt)
+        saved = json.loads(extra["meta"])
+        if saved.get("command") != "orbit":
+            raise ValueError("another command's checkpoint")
+        record, params, n_rows, U_steady = saved["record"], saved["params"], saved["orbits"], extra["steady"]
+    except Exception as err:            # any failure to read it: not a checkpoint of this command
+        raise ParameterError(f"--resume: {ckpt} is not the family checkpoint of `bifurc orbit` "
+                             f"({type(err).__name__})") from None
+    refuse_contradictions(args, record, normalize={"band": _band})
+    for k in RECORDED:
+        setattr(args, k, record[k])
+    args.out = path
+    try:
+        out, series, U0s, walls = load_orbit_file(path, n_rows)
+    except Exception as err:
+        raise ParameterError(f"--resume: {path} is not the orbit file of {ckpt} ({type(err).__name__}: "
+                             f"{str(err).splitlines()[0] if str(err) else ''})") from None
+    if saved["found"]:
+        out["family"] = {"stop_reason": None, "special": saved["found"]}
+    else:
+        out.pop("family", None)
+    par = parameters_from_info(params)
+    ch = Channel(check_level(record["mesh"]), wall_inertia=par.wall_mass > 0)
+    if ch.model.n != state.x.size - 2:
+        raise ParameterError(f"--resume: {ckpt} has {state.x.size - 2} unknowns, the mesh {ch.model.n}")
+    run = _OrbitRun(args, ch, ChannelOrbitProblem(ch, par), out, U_steady, series, U0s, walls)
+    print(f"periodic orbit family, resuming {path} (checkpoint {ckpt}): {len(family.points)} family points, "
+          f"the last at Re = {state.x[-1]:.6f}, T = {state.x[-2]:.6f}; next step ds = {state.ds:.4g} towards "
+          f"Re = {args.continue_to:g}; mesh {ch.level}, {args.steps} BDF2 steps per period", flush=True)
+    orbit_family(args, run, OrbitStats(**state.stats), resume=(state, family), saved=saved)
+    return _finish(run)
