@@ -291,22 +291,24 @@ def compute_cycle(ctx, st, up):
 def compute_orbit(ctx, st, up):
     from .cycles import ChannelDAE
     from .orbits import (ChannelOrbitProblem, channel_cycle_from_hopf, channel_orbit, describe_orbit,
-                         hopf_point_from_spectrum, orbit_cost, save_orbits, steady_near)
+                         hopf_point_from_spectrum, map_hopf_state, orbit_cost, save_orbits, steady_near)
     from .problem import ChannelProblem
     from .reach import steady_at
     from .stability import spectrum
     i, ch = st.inputs, ctx.channel()
     par = ctx.par(i["re"])
     U, label, _ = steady_at(ch, par, i["branch"], log=ctx.log)
-    sp = spectrum(ChannelProblem(ch, par), U, par.re, band=(float(i["band"][0]), int(i["band"][1])), backend="arpack")
+    band = (float(i["band"][0]), int(i["band"][1]))
+    sp = spectrum(ChannelProblem(ch, par), U, par.re, band=band, backend="arpack")
     problem = ChannelOrbitProblem(ch, par)
     omega = i["omega"] or None
     hopf, lam = hopf_point_from_spectrum(U, par.re, sp, omega)
     progress = lambda d: "gmres_step" in d or ctx.log(  # noqa: E731 (GMRES reports are skipped)
         f"  Newton {d['iteration']}: max|Phi - U0| = {d['residual']:.3e}, T = {d['T']:.6f}")
-    if i["from_hopf"]:
-        start, _, _ = channel_cycle_from_hopf(problem, U, par.re, sp, N=i["steps"], amplitude=i["amplitude"],
-                                              tol=i["tol"], omega=omega, callback=progress)
+    if i["from_hopf"]:          # from the period map's Hopf point, as `bifurc orbit --from-hopf`
+        U, par_h, sp, lam, _ = map_hopf_state(ch, par, U, sp, lam, i["steps"], band, log=ctx.log)
+        start, _, _ = channel_cycle_from_hopf(problem, U, par_h.re, sp, N=i["steps"], amplitude=i["amplitude"],
+                                              tol=i["tol"], omega=lam.imag, callback=progress)
         orbit = start.orbit
     else:
         orbit = channel_orbit(problem, U + i["amplitude"] * hopf.phi.real, 2 * np.pi / hopf.omega, par.re,
