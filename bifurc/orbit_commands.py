@@ -211,12 +211,13 @@ def run_orbit(args):
           f"{2 * np.pi / lam.imag:.5f}); one LU of the step matrix {lu['lu_seconds']:.2f} s, one solve "
           f"{lu['solve_seconds']:.3f} s")
     sigma_h, T_h = _discrete_mode(lam, args.steps)
+    eigenvalue = [float(lam.real), float(lam.imag)]           # at RE
     start_re, map_hopf = par.re, None
     if args.from_hopf and not args.from_orbit:
         U, start_re, sp, lam, map_hopf = _locate_map_hopf(ch, par, U, sp, lam, args)
         hopf, lam = hopf_point_from_spectrum(U, start_re, sp, lam.imag)
     out = {"params": ch.params_info(par), "mesh": ch.mesh_info(), "branch": label,
-           "eigenvalue": [float(lam.real), float(lam.imag)], "steps": args.steps, "lu": lu,
+           "eigenvalue": eigenvalue, "steps": args.steps, "lu": lu,
            "discrete_mode": {"growth_rate": sigma_h, "period": T_h}, "map_hopf": map_hopf,
            "multiplier_options": {"initial": args.multipliers, "radius": args.multiplier_radius or None,
                                   "max": 48}, "orbits": []}
@@ -238,6 +239,7 @@ def run_orbit(args):
                                  f"{len(meta['orbits'])} of its 2 orbits): start from one of them with "
                                  f"--orbit-index K")
         hs = meta["hopf_start"]
+        hopf = _start_base(args, ch, par, U, hopf, meta.get("map_hopf"))
         out["hopf_start"] = {**hs, "file": args.from_orbit}
         points = list(zip(hs["amplitudes"][::-1], hs["re"][::-1]))
         orbit = SimpleNamespace(U0=U_file, T=T_file, p=hs["re"][0])
@@ -305,6 +307,22 @@ def _locate_map_hopf(ch, par, U, sp, lam, args):
     print(f"  the {args.steps}-step map's Hopf point: Re = {p.re:.6f} (its growth rate {rates}); the start is there")
     return V, p.re, sp_h, lam_h, {"re": p.re, "eigenvalue": [lam_h.real, lam_h.imag], "from_re": par.re,
                                   "evaluations": [[q, l.real, l.imag, r] for q, l, r in history]}
+
+
+def _start_base(args, ch, par, U, hopf, base):
+    """The Hopf point a --from-orbit file's start measured its amplitudes from (base: its
+    map_hopf record; the steady state and eigenvector there), so that --grow-to's 2A, 4A, ...
+    continue that scale; `hopf` (at RE) for a file without one."""
+    from .commands import _band
+    from .orbits import hopf_point_from_spectrum, steady_near
+    from .problem import ChannelProblem
+    from .stability import spectrum
+    if not base:
+        return hopf
+    par_h = par.replace(re=float(base["re"]))
+    V = steady_near(ch, par_h, U)
+    sp = spectrum(ChannelProblem(ch, par_h), V, par_h.re, band=_band(args.band), backend="arpack")
+    return hopf_point_from_spectrum(V, par_h.re, sp, base["eigenvalue"][1])[0]
 
 
 def _hopf_start(args, run, U, re, sp, omega, mopts):

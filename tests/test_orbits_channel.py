@@ -330,3 +330,37 @@ def test_hopf_start_keeps_its_first_orbit_when_the_second_fails(tmp_path, monkey
     code = main(["orbit", "--re", "429.9", "--c-lambda", "100", "--from-orbit", str(out), "--steps", "40",
                  "--grow-to", "0.1"])
     assert code == 2 and "Hopf start of" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_grow_from_an_orbit_file_keeps_the_starts_amplitude_scale(tmp_path):
+    """`--from-orbit F --grow-to 0.1` continues the amplitudes of F's Hopf start, which were
+    measured from the steady state and eigenvector at F's map_hopf Re (not at --re): the
+    grown orbit has <U0 - u_H, e> = 0.1 exactly (e = Re phi / |Re phi|^2 of the normalised
+    eigenvector there, the constraint of solvers.orbit_family.cycle_from_hopf)."""
+    import json
+    from bifurc.channel import Channel
+    from bifurc.cli import main
+    from bifurc.orbits import hopf_point_from_spectrum, steady_near
+    from bifurc.params import make_parameters
+    from bifurc.problem import ChannelProblem
+    from bifurc.stability import spectrum
+    from solvers.orbit_family import normalised_eigenvector
+    F, G = tmp_path / "f.npz", tmp_path / "g.npz"
+    common = ["--re", "429.9", "--c-lambda", "100", "--steps", "40", "--multipliers", "4"]
+    assert main(["orbit", *common, "--from-hopf", "--amplitude", "0.05", "--out", str(F)]) == 0
+    assert main(["orbit", *common, "--from-orbit", str(F), "--grow-to", "0.1", "--out", str(G)]) == 0
+    with np.load(F) as f:
+        base = json.loads(str(f["meta"]))["map_hopf"]
+    with np.load(G) as g:
+        meta, U0 = json.loads(str(g["meta"])), g["U0"][-1]
+    assert meta["orbits"][-1]["kind"] == "amplitude 0.1"
+    ch = Channel("coarse")
+    par = make_parameters(re=base["re"], c_lambda=100)
+    from bifurc.reach import steady_at
+    u = steady_near(ch, par, steady_at(ch, make_parameters(re=429.9, c_lambda=100), "lower")[0])
+    sp = spectrum(ChannelProblem(ch, par), u, par.re, band=(2, 5), backend="arpack")
+    phi = normalised_eigenvector(hopf_point_from_spectrum(u, par.re, sp, base["eigenvalue"][1])[0].phi)
+    e = phi.real / (phi.real @ phi.real)
+    print("\namplitude of the grown orbit from the start's base:", abs(e @ (U0 - u)))
+    assert abs(abs(e @ (U0 - u)) - 0.1) < 1e-6
