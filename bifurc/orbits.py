@@ -81,10 +81,11 @@ def hopf_point_from_spectrum(U, p, sp, omega=None):
 def map_hopf_state(channel, par, U, sp, lam, N, band, log=None):
     """(U_h, par_h, sp_h, lam_h, history): the steady state, parameters, spectrum and critical
     eigenvalue at the N-step period map's Hopf point in Re (solvers.map_hopf.map_hopf_parameter,
-    secant from par.re, first step 1e-3 Re, stopped at steps <= 1e-4 Re), from the steady
+    secant from par.re, first step 1e-3 Re, stopped after a step <= 1e-6 Re), from the steady
     state U at par.re, its spectrum sp and the mode lam in it; at each Re the steady state by Newton from the last
     one and the spectrum (ARPACK, band) with the eigenvalue nearest the last one's frequency.
-    The returned state is the evaluated one nearest the map's Hopf point (within 1e-4 Re);
+    The returned state is the last evaluated, the start's base (the cycles' amplitudes are
+    measured from it);
     history: (Re, eigenvalue, map growth rate) of every evaluation."""
     from solvers.map_hopf import map_hopf_parameter
     from .problem import ChannelProblem
@@ -103,9 +104,8 @@ def map_hopf_state(channel, par, U, sp, lam, N, band, log=None):
             if log:
                 log(f"  Re = {re:.6f}: eigenvalue {l.real:+.6f} {l.imag:+.6f}i")
         return at[re][3]
-    re_h, history = map_hopf_parameter(eigenvalue_at, par.re, 1e-3 * par.re, N, tol=1e-4 * abs(par.re))
-    nearest = min(at, key=lambda re: abs(re - re_h))
-    V, p, sp, l = at[nearest]
+    re_h, history = map_hopf_parameter(eigenvalue_at, par.re, 1e-3 * par.re, N, tol=1e-6 * abs(par.re))
+    V, p, sp, l = at[re_h]
     return V, p, sp, l, history
 
 

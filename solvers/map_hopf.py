@@ -58,8 +58,10 @@ def map_hopf_parameter(eigenvalue_at, p, dp, N, tol, max_steps=6):
     """The parameter where the N-step map's growth rate of the critical mode vanishes (its Hopf
     point, where cycle_from_hopf's small cycles are born), by secant from p, p + dp on
     discrete_growth_rate(eigenvalue_at(q), N); eigenvalue_at(q): the critical eigenvalue at q
-    (Im > 0).  Returns (p_h, [(q, eigenvalue, rate), ...] of every evaluation); stops when
-    the secant step is <= tol.  Why: the map's Hopf point lies O(h^2) past the equations' one
+    (Im > 0).  Returns (p_h, [(q, eigenvalue, rate), ...] of every evaluation), p_h the last
+    one evaluated, after a secant step <= tol (so it is off by about the next, superlinearly
+    smaller step; tol must stay above the noise of the eigenvalues' real parts: on the coarse
+    channel steps of 1e-5 in Re wandered).  Why: the map's Hopf point lies O(h^2) past the equations' one
     (2 in Re on the medium channel at N = 40); a start between the two asks Newton for a
     cycle the map does not have there, and it wandered in Re (coarse, N = 20: 6 iterations
     without converging from the equations' Hopf point, 1 from the map's)."""
@@ -78,8 +80,8 @@ def map_hopf_parameter(eigenvalue_at, p, dp, N, tol, max_steps=6):
             raise OrbitError(f"the map's growth rate does not change between {q0} and {q1}")
         step = -f1 * (q1 - q0) / (f1 - f0)
         q0, f0, q1 = q1, f1, q1 + step
+        f1 = rate(q1)              # the returned point is always evaluated: its state is the start's
         if abs(step) <= tol:
             return q1, history
-        f1 = rate(q1)
     raise OrbitError(f"the map's Hopf point not found in {max_steps} secant steps from {p} "
                      f"(last {q1}, rate {f1:+.3e})")

@@ -265,7 +265,7 @@ def test_hopf_start_is_born_where_the_discrete_growth_rate_vanishes():
     # map_hopf_parameter's secant from the equations' Hopf point finds it from the eigenvalues
     p_h, history = map_hopf_parameter(lambda mu: mu + 1j * model.w, 0.0, 1e-3, N, tol=1e-12)
     print("secant", [(q, r) for q, _, r in history])
-    assert abs(p_h - mu_h) < 1e-13 and len(history) <= 5
+    assert abs(p_h - mu_h) < 1e-13 and len(history) <= 6 and p_h == history[-1][0]
     with pytest.raises(ValueError, match="dp must be nonzero"):
         map_hopf_parameter(lambda mu: mu + 1j, 0.0, 0.0, N, tol=1e-12)
 
