@@ -64,7 +64,7 @@ def map_hopf_parameter(eigenvalue_at, p, dp, N, tol, max_steps=6):
     channel steps of 1e-5 in Re wandered).  Why: the map's Hopf point lies O(h^2) past the equations' one
     (2 in Re on the medium channel at N = 40); a start between the two asks Newton for a
     cycle the map does not have there, and it wandered in Re (coarse, N = 20: 6 iterations
-    without converging from the equations' Hopf point, 1 from the map's)."""
+    without converging from the equations' Hopf point, 4 from the map's)."""
     if not dp != 0:
         raise ValueError(f"dp must be nonzero, got {dp!r}")
     history = []
