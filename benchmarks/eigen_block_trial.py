@@ -44,7 +44,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 import numpy as np                                          # noqa: E402
 
 from solvers import linear                                  # noqa: E402
-from solvers.eigen import _one_norm, _residuals             # noqa: E402
+from solvers.eigen import one_norm, pencil_residuals             # noqa: E402
 
 
 def block_disc(A, M, sigma, r_needed, b=8, max_dim=400, tol=1e-10, seed=0):
@@ -88,7 +88,7 @@ def block_disc(A, M, sigma, r_needed, b=8, max_dim=400, tol=1e-10, seed=0):
     Phi = T(V[:, :k] @ Y[:, :conv]) / nu[:conv]                       # purified
     Phi = Phi / np.linalg.norm(Phi, axis=0)
     mu = sigma + 1 / nu[:conv]
-    _, scaled = _residuals(A, M, mu, Phi, _one_norm(A), _one_norm(M))
+    _, scaled = pencil_residuals(A, M, mu, Phi, one_norm(A), one_norm(M))
     stats.update(seconds=time.perf_counter() - t0, k=k, converged=int(conv), radius=radius,
                  max_scaled_residual=float(scaled.max(initial=0.0)))
     return mu, stats

@@ -50,9 +50,6 @@ FOLD_C_LAMBDA, FOLD_TRACE = 1600.0, (201.0, 202.8, 0.3)        # Re start, stop,
 P0_RE, P0_C_LAMBDA = 100.0, 1600.0
 HOPF_C_LAMBDA = 100.0
 HOPF_COARSE = (429.832601, 0.914448)   # `bifurc branch --c-lambda 100 --re-start 400 --re-stop 500 --stability`
-HOPF_JUMP = (25.0, 0.25)               # |d Re| and |d omega| / omega beyond which the mode is lost
-HOPF_TOL = 1e-15      # on max|(F, g)|: below the round-off floor, so Newton stops on its step
-                      # (bifurc.crossings.hopf_newton; measured: |g| < 1e-12 at Re mu 3e-10)
 PERIOD_AMPLITUDE = 0.05
 
 __all__ = ["richardson", "extrapolate", "mesh_h", "pareto_front", "Meter", "fold_rung", "p0_rung", "hopf_rung",
@@ -187,37 +184,16 @@ def p0_rung(scale):
 def hopf_rung(scale, re_guess, omega_guess):
     """(row, hopf) on coarse*scale from the mode nearest i omega_guess at Re = re_guess (lower
     branch, c_lambda = 100): hopf = dict(re, omega, start_eigenvalue, u, phi (-J phi = i omega
-    B phi)), or dict(lost=reason) when Newton fails or the mode jumps (HOPF_JUMP)."""
-    from solvers.newton import NewtonError
+    B phi)), or dict(lost=reason) when the mode is not there (bifurc.resolution.relocate_hopf:
+    no eigenvalue near i omega_guess, a Newton failure or a jump)."""
     from .channel import Channel
-    from .crossings import hopf_newton
     from .params import make_parameters
-    from .problem import ChannelProblem
-    from .stability import spectrum
+    from .resolution import relocate_hopf
     ch = Channel("coarse", scale=scale)
     par = make_parameters(re=re_guess, c_lambda=HOPF_C_LAMBDA)
-    hopf = {}
     with Meter() as m:
         U = ch.steady(par, branch="lower").U
-        problem = ChannelProblem(ch, par, energy=False)
-        sp = spectrum(problem, U, re_guess, nev=4, targets=[1j * omega_guess])
-        pairs = sp.complex_pairs()
-        if pairs.size == 0:
-            hopf["lost"] = f"no complex eigenvalue near {omega_guess:.6g}i at Re {re_guess:.6g}"
-        else:
-            lam = pairs[np.argmin(np.abs(pairs - 1j * omega_guess))]
-            hopf["start_eigenvalue"] = [float(lam.real), float(lam.imag)]
-            try:
-                u, re, omega, phi, iterations = hopf_newton(problem, U, re_guess, float(lam.imag),
-                                                            tol=HOPF_TOL)
-                hopf.update(re=re, omega=omega, u=u, newton_iterations=iterations, phi=phi)
-                if abs(re - re_guess) > HOPF_JUMP[0] or abs(omega - omega_guess) > HOPF_JUMP[1] * omega_guess:
-                    hopf["lost"] = (f"the Hopf system converged to another point (Re {re:.6g}, omega "
-                                    f"{omega:.6g}) from Re {re_guess:.6g}, omega {omega_guess:.6g}")
-            except NewtonError as err:
-                hopf["lost"] = (f"the eigenvalue nearest {omega_guess:.6g}i at Re {re_guess:.6g} is "
-                                f"{lam.real:+.4g}{lam.imag:+.4g}i and Newton on the Hopf system from it "
-                                f"failed ({str(err).splitlines()[0]})")
+        hopf = relocate_hopf(ch, par, U, re_guess, omega_guess)
     return _rung_row(ch, scale, m, lu_seconds(ch, U, par)), hopf
 
 

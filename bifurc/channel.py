@@ -41,12 +41,32 @@ class Channel:
     """The channel on one named mesh level (coarse, medium, fine)."""
 
     def __init__(self, level="coarse", scale=1.0, counts=None, wall_inertia=False, beam="elastic",
-                 convection=True):
+                 convection=True, Ld=None):
         """The effects of the model (channel/model.py): wall_inertia=True adds the wall-velocity
         unknowns for a wall mass > 0; beam="rigid" leaves out the beam, its spine map and every
-        wall effect; convection=False gives Stokes flow."""
-        self.cmesh = channel_mesh(check_level(level), **GEOMETRY, scale=scale, counts=counts)
+        wall effect; convection=False gives Stokes flow.  counts = (columns in A, B, C, rows)
+        builds a custom mesh instead of the level's.  Ld: length of the downstream section
+        (default 30, MODEL.md); another Ld scales the level's section-C columns with it, so
+        the column density, and with it the resolution, stays the level's."""
+        geometry = dict(GEOMETRY)
+        if Ld is not None:
+            if not 1.0 <= float(Ld) <= 200.0:
+                raise ValueError(f"Ld must be in [1, 200] (got {Ld!r})")
+            geometry["Ld"] = float(Ld)
+        name = None
+        if counts is None and geometry["Ld"] != GEOMETRY["Ld"]:
+            from channel.mesh import LEVELS
+            a, b, c, rows = LEVELS[check_level(level)]
+            counts = (a, b, max(2, 2 * int(round(c * geometry["Ld"] / GEOMETRY["Ld"] / 2))), rows)
+            name = f"{level}(Ld={geometry['Ld']:g})"
+        if counts is None:
+            check_level(level)
+        self.cmesh = channel_mesh(level, **geometry, scale=scale, counts=counts)
+        if name is not None:
+            self.cmesh.level = name + (f"*{scale:g}" if scale != 1.0 else "")
         self.level = self.cmesh.level
+        self.geometry = geometry
+        self.options = {"wall_inertia": wall_inertia, "beam": beam, "convection": convection}
         self.model = FluidBeamModel(self.cmesh, wall_inertia=wall_inertia, beam=beam, convection=convection)
         self.observer = Observer(self.model)
 
@@ -62,7 +82,7 @@ class Channel:
     def params_info(self, par: ModelParameters):
         d = par.as_dict()
         return {"re": d["re"], "c_lambda": d["c_lambda"], "c_kappa": d["c_kappa"], "p_e": d["p_e"],
-                "T": d["T"], "h": d["h"], **GEOMETRY, "law": d["law"], "outlet": d["outlet"],
+                "T": d["T"], "h": d["h"], **self.geometry, "law": d["law"], "outlet": d["outlet"],
                 "wall_mass": d["wall_mass"], "wall_damping": d["wall_damping"]}
 
     def observables(self, U):

@@ -32,6 +32,8 @@ import warnings
 
 import numpy as np
 
+from channel.mesh import LEVELS
+
 from .params import RunFailed, RunInterrupted
 from .resume_check import explicit_options
 
@@ -53,7 +55,8 @@ def _model_args(p, re_required=True):
                    "length (>= 0; default 0, MODEL.md \"Optional wall effects\")")
     p.add_argument("--wall-damping", type=float, default=0.0, help="wall damping c_d per unit "
                    "length (>= 0; default 0)")
-    p.add_argument("--mesh", default="coarse", help="mesh level: coarse (default), medium or fine")
+    p.add_argument("--mesh", default="coarse", help="mesh level: " + ", ".join(LEVELS) + " (default "
+                   "coarse; bifurc.resolution.VALIDITY says what each resolves)")
     p.add_argument("--json", metavar="FILE", help="also write the results to FILE as JSON")
 
 
@@ -62,6 +65,9 @@ def _eigen_args(p):
     p.add_argument("--backend", default="slepc", choices=None, help="slepc (default) or arpack")
     p.add_argument("--band", default="3,4", help="OMEGA_MAX,N: targets i omega, omega in "
                    "[0, OMEGA_MAX] (default 3,4)")
+    p.add_argument("--check-resolution", action="store_true", help="relocate every Hopf point "
+                   "(stability: recompute the leading eigenvalues) on the next mesh rung, every "
+                   "count x1.25, and report the differences (bifurc.resolution)")
 
 
 def build_parser():
@@ -71,7 +77,7 @@ def build_parser():
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("mesh", help="mesh sizes of a level; optionally write it for ParaView")
-    p.add_argument("--level", default="coarse", help="coarse (default), medium or fine")
+    p.add_argument("--level", default="coarse", help="one of " + ", ".join(LEVELS) + " (default coarse)")
     p.add_argument("--vtk", metavar="FILE", help="write the reference mesh (.vtu/.vtk/.xdmf)")
     p.set_defaults(run=c.run_mesh)
 

@@ -11,6 +11,7 @@ import numpy as np
 from .channel import Channel
 from .params import (ParameterError, RunFailed, RunInterrupted, check_level, check_positive,
                      make_parameters, parameters_from_info)
+from .resolution import check_eigenvalues, check_hopf, format_hopf_check, resolution_note, validity
 from .resume_check import model_record, refuse_contradictions
 from .storage import write_json
 
@@ -241,11 +242,43 @@ def run_stability(args):
     if len(sp.eigenvalues) > len(shown):
         print(f"  ... {len(sp.eigenvalues) - len(shown)} more (all of them in --json)")
     print(f"  verdict: {verdict}; eigen solve {sp.seconds:.1f} s")
+    resolution = resolution_record(ch, "eigenvalues")
+    if getattr(args, "check_resolution", False):
+        with failure_names(f"--check-resolution of the eigenvalues at {where}", saved):
+            check = check_eigenvalues(ch, par, U, sp.eigenvalues, log=note)
+        resolution["check"] = check
+        for row in check["eigenvalues"]:
+            print(f"  resolution check on {check['rung']} ({check['dofs']} dofs): "
+                  f"{row['mu'][0]:+.6f}{row['mu'][1]:+.6f}i -> {row['rung_mu'][0]:+.6f}"
+                  f"{row['rung_mu'][1]:+.6f}i (d Re mu {row['d_real']:+.2e}, d Im mu {row['d_imag']:+.2e})")
     if args.json:
         write_json(args.json, {"eigenvalues": sp.as_list(), "unstable_count": sp.unstable_count,
                                "stable": sp.stable, "band": sp.band, "backend": sp.backend,
-                               "seconds": sp.seconds, **record})
+                               "seconds": sp.seconds, **record, "resolution": resolution})
     return 0
+
+
+def resolution_record(ch, what):
+    """The level's validity entry for the JSON; its note, if any, printed once (stdout)."""
+    text = resolution_note(ch.level, what)
+    if text:
+        print(text, flush=True)
+    return {"level": ch.level, "validity": validity(ch.level), "note": text}
+
+
+def check_branch_hopf_points(ch, par, branch, summary):
+    """--check-resolution of a branch: every located Hopf point relocated on the next rung."""
+    rows = []
+    hopf = [sp for sp in branch.special_points if sp.kind == "hopf"]
+    if any(sp.state is None for sp in hopf):
+        note("--check-resolution: Hopf points without a stored state (--store none) are not checked")
+    hopf = [sp for sp in hopf if sp.state is not None]
+    for sp in hopf:
+        row = check_hopf(ch, par, sp.state, sp.param, sp.data["omega"], log=note)
+        print(format_hopf_check(row), flush=True)
+        rows.append(row)
+    summary.setdefault("resolution", {})["check"] = rows
+    return rows
 
 
 BRANCH_HEADER = (f"{'Re':>11} {'y_min':>10} {'y_max':>10} {'p_mid':>10} {'P':>10} {'step':>6} "
@@ -365,6 +398,14 @@ def run_branch(args):
               f"y_max = {sp['y_max']:.6f}  p_mid = {sp['p_mid']:.6f}{extra}")
     if stability is not None or "eigen_band" in summary["statistics"]:
         print(f"  eigenvalues searched: {summary['statistics'].get('eigen_band')}")
+        summary["resolution"] = resolution_record(ch, "eigenvalues and Hopf points")
+        if getattr(args, "check_resolution", False) and param != "re":
+            note(f"--check-resolution: the Hopf points of a trace in {param} are not relocated "
+                 "(the check solves the Hopf system in Re)")
+        elif getattr(args, "check_resolution", False):
+            with failure_names("--check-resolution of the Hopf points",
+                               lambda: _branch_saved(out, None if args.resume else t0)):
+                check_branch_hopf_points(ch, par, branch, summary)
     st = summary["statistics"]
     print(f"  {st.get('accepted_steps', 0)} steps, {st.get('newton_iterations', 0)} Newton iterations, "
           f"{st.get('factorizations', 0)} factorisations "

@@ -65,6 +65,9 @@ def add_orbit_command(sub):
                    "multiplier outside radius R, the trivial one included, is known and no crossing "
                    "of the unit circle is hidden (0 < R < 1; 0: exactly K; default 0.5)")
     p.add_argument("--band", default="2,5", help="OMEGA_MAX,N eigenvalue targets (default 2,5)")
+    p.add_argument("--check-resolution", action="store_true", help="with --from-hopf: locate the "
+                   "equations' Hopf point on this mesh and on the next rung (every count x1.25) "
+                   "and report the differences in Re and omega")
     p.add_argument("--out", metavar="FILE", help="orbit file (npz, kind orbit: per orbit the traces over "
                    "one period, wall samples, multipliers; `bifurc plot FILE`), rewritten after every orbit; "
                    "with --continue-to also the family checkpoint FILE-stem.family.npz")
@@ -210,6 +213,11 @@ def run_orbit(args):
     print(f"  leading complex eigenvalue {lam.real:+.6f} {lam.imag:+.6f}i (T = 2 pi / omega = "
           f"{2 * np.pi / lam.imag:.5f}); one LU of the step matrix {lu['lu_seconds']:.2f} s, one solve "
           f"{lu['solve_seconds']:.3f} s")
+    from .commands import resolution_record
+    resolution = resolution_record(ch, "orbits and their Hopf points")
+    if getattr(args, "check_resolution", False) and args.from_hopf:
+        from .resolution import check_leading_hopf
+        resolution["check"] = check_leading_hopf(ch, par, U, lam.imag, log)
     sigma_h, T_h = _discrete_mode(lam, args.steps)
     eigenvalue = [float(lam.real), float(lam.imag)]           # at RE
     start_re, map_hopf = par.re, None
@@ -219,6 +227,7 @@ def run_orbit(args):
     out = {"params": ch.params_info(par), "mesh": ch.mesh_info(), "branch": label,
            "eigenvalue": eigenvalue, "steps": args.steps, "lu": lu,
            "discrete_mode": {"growth_rate": sigma_h, "period": T_h}, "map_hopf": map_hopf,
+           "resolution": resolution,
            "multiplier_options": {"initial": args.multipliers, "radius": args.multiplier_radius or None,
                                   "max": 48}, "orbits": []}
     run = _OrbitRun(args, ch, problem, out, U)

@@ -192,12 +192,58 @@ def _trace_to_target(problem, U, p0, target, direction, bounds, start_label, bra
     raise _Absent(f"limit points passed at {shown} = {passed}; {stop}", found)
 
 
+COARSE_PATH_DOFS = 100_000   # above this many unknowns the path runs on coarse (below)
+FOLD_MARGIN = 0.5            # ... unless the target lies this close (in Re) to a limit point
+WALL_AGREEMENT = 2e-3        # largest |y_min|, |y_max| difference of the moved state to coarse's
+
+
+def _from_coarse(channel, par, branch, log, ds):
+    """(U, label, info) by the path on the coarse mesh of the same geometry and effects, the
+    state moved to `channel` (channel.transfer) and finished by Newton at the target, or
+    None when that is not safe or fails (then the caller takes the path on its own mesh).
+    The coarse statics are converged to 2e-4 in Re (bifurc.resolution), so away from the
+    limit points the coarse branch and this mesh's are the same branch: on fine or dynamic
+    the path's tens of Newton solves cost coarse's instead of theirs."""
+    from channel.transfer import transfer_state
+    from .channel import Channel
+    coarse = Channel("coarse", Ld=channel.cmesh.Ld, **channel.options)
+    try:
+        U, label, info = steady_at(coarse, par, branch, log=log, ds=ds)
+    except (ParameterError, NewtonError):
+        return None                  # decided on this mesh's own path (limit points move)
+    near = [f for f in info["folds"] if abs(f - par.re) < FOLD_MARGIN]
+    if near:
+        if log:
+            log(f"  Re = {par.re:g} lies within {FOLD_MARGIN:g} of the coarse limit point Re = "
+                f"{near[0]:.6g}: the path is taken on {channel.level} itself")
+        return None
+    try:
+        x = solve_steady(channel.model, par, transfer_state(coarse.model, channel.model, U)).x
+    except NewtonError:
+        if log:
+            log(f"  Newton on {channel.level} from the coarse {label} state failed; the path is "
+                f"taken on {channel.level} itself")
+        return None
+    # the same branch: its wall agrees with coarse's to the statics' discretisation error
+    # (Newton from a state next to a limit point could land on the neighbouring branch)
+    a, b = coarse.observables(U), channel.observables(x)
+    if max(abs(a[k] - b[k]) for k in ("y_min", "y_max")) > WALL_AGREEMENT:
+        if log:
+            log(f"  the moved state's wall differs from coarse's by more than {WALL_AGREEMENT:g}: "
+                f"the path is taken on {channel.level} itself")
+        return None
+    if log:
+        log(f"  {label} branch at Re = {par.re:g} reached on coarse and moved to {channel.level}")
+    return x, label, {**info, "path_mesh": "coarse"}
+
+
 def steady_at(channel, par, branch=None, log=None, ds=0.5):
     """(U, label, info): the steady state at par.re on `branch` (None: the first one the trace
     from low Re meets, see the module notes) and the name of the branch it lies on.
     The trace from low Re is natural continuation in Re while it can (cheap, long steps, no
     limit point passed), pseudo-arclength from where it stops through the limit points,
-    and natural continuation again once both are passed below the target.
+    and natural continuation again once both are passed below the target.  On meshes of more
+    than COARSE_PATH_DOFS unknowns the path runs on coarse and the state is moved (_from_coarse).
     info: the parameter-path and trace steps and the limit points passed.  Raises
     ParameterError when the named branch does not exist at par.re (the message says what
     the trace found), NewtonError when even the low-Re start fails (at the target p_e and
@@ -205,6 +251,10 @@ def steady_at(channel, par, branch=None, log=None, ds=0.5):
     if branch is not None and branch not in BRANCH_NAMES:
         raise ParameterError(f"branch must be one of {', '.join(BRANCH_NAMES)} (got {branch!r})")
     model = channel.model
+    if model.n > COARSE_PATH_DOFS and model.elastic and model.v_slice is None:
+        moved = _from_coarse(channel, par, branch, log, ds)
+        if moved is not None:
+            return moved
     try:
         start, path_steps, re0 = low_re_start(model, par, log=log)
     except NewtonError as stalled:

@@ -32,11 +32,13 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from channel.mesh import LEVELS as MESH_LEVELS
+
 from .params import ParameterError, RunFailed, RunInterrupted
 
 RESULTS = ("steady", "branch", "folds", "stability", "hopf", "foldcurve", "neutral", "cycle",
            "orbit", "energy", "figures")
-LEVELS = ("coarse", "medium", "fine")
+LEVELS = tuple(MESH_LEVELS)
 BRANCHES = ("upper", "intermediate", "lower")
 FIGURES = ("diagram", "stability", "walls", "plane", "cycle", "orbit")
 DEFAULT_STORE = ".bifurc-store"
@@ -124,6 +126,8 @@ SCHEMA = {
                             lambda v: len(v) == 2 and v[0] >= 0 and v[1] == int(v[1]) and 1 <= v[1] <= 50, [2.0, 5])},
     "figures": {"draw": Opt("list", [], "a list of " + ", ".join(FIGURES) + " (default: all that apply)",
                             None, FIGURES)},
+    "resolution": {"check": Opt("bool", False, "true or false (true: the hopf, neutral and orbit "
+                                "stages relocate their Hopf points on the next mesh rung)")},
 }
 
 _KIND_TEXT = {"number": "a number", "integer": "an integer", "string": "a string", "bool": "true or false",

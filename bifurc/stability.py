@@ -21,6 +21,7 @@ import numpy as np
 
 from continuation import Event
 from solvers.eigen import eigs_near
+from solvers.eigen_block import block_band
 
 DEFAULT_BAND = (3.0, 4)        # omega_max, number of targets i omega on [0, omega_max]:
                                # the channel's modes near the axis have omega 0.1-1.7
@@ -39,9 +40,14 @@ AXIS_STRIP = 0.05              # a band search covers |Re mu| <= AXIS_STRIP alon
 #     30): fewer Krylov-Schur restarts (the default);
 # "targets_reuse": as "targets_wide", and in a SpectrumCache the previous point's
 #     eigenvectors join the random start vectors (measured: no fewer applications).
+# "block_strip": block shift-invert Arnoldi (solvers.eigen_block) from one shift per 1.5 of
+#     omega; the eigenvalues in the strip |Re mu| <= AXIS_STRIP converged to tol, the others
+#     in the shifts' discs to 1e-6 once the sign of Re mu is certain.  Explicit targets (the
+#     crossing locator's) keep Krylov-Schur.
 STRATEGIES = {"targets": {"ncv": None, "reuse": False},
               "targets_wide": {"ncv": "wide", "reuse": False},
-              "targets_reuse": {"ncv": "wide", "reuse": True}}
+              "targets_reuse": {"ncv": "wide", "reuse": True},
+              "block_strip": {"ncv": None, "reuse": False, "block": True}}
 DEFAULT_STRATEGY = "targets_wide"
 
 
@@ -104,8 +110,11 @@ def spectrum(problem, u, p, nev=6, band=DEFAULT_BAND, targets=None, backend="sle
     ncv = _ncv(STRATEGIES[strategy]["ncv"], nev) if ncv is None else ncv
     # a band (not explicit targets) must leave no gap along the axis (solvers.eigen cover)
     cover = (float(band[0]), AXIS_STRIP) if targets is None else None
-    targets = band_targets(band) if targets is None else list(targets)
-    r = eigs_near(A, M, targets, nev=nev, backend=backend, tol=tol, ncv=ncv, start=start, cover=cover)
+    if STRATEGIES[strategy].get("block") and targets is None:
+        r = block_band(A, M, float(band[0]), strip=AXIS_STRIP, tol=tol)
+    else:
+        targets = band_targets(band) if targets is None else list(targets)
+        r = eigs_near(A, M, targets, nev=nev, backend=backend, tol=tol, ncv=ncv, start=start, cover=cover)
     mu = r.eigenvalues.copy()
     real = np.abs(mu.imag) <= REAL_TOL * (1 + np.abs(mu))
     mu[real] = mu[real].real                   # a real pencil and shift: real eigenvalues

@@ -77,14 +77,16 @@ def stage_graph(scene):
     if _wants_branch(scene):
         stability = t["stability"] if ("stability" in scene.results or "hopf" in scene.results) else None
         stages.append(PlannedStage("branch", {**common, **t["branch"], "stability": stability}, []))
+        check = {"check_resolution": True} if t["resolution"]["check"] else {}
         for name in ("folds", "stability", "hopf"):
             if name in scene.results:
-                stages.append(PlannedStage(name, {}, ["branch"]))
+                stages.append(PlannedStage(name, check if name == "hopf" else {}, ["branch"]))
         if "energy" in scene.results:        # with the spectrum of each state when stability is asked
             stages.append(PlannedStage("energy", {**common, **t["energy"], "stability": stability}, ["branch"]))
     for name in ("foldcurve", "neutral", "cycle", "orbit"):
         if name in scene.results:
-            stages.append(PlannedStage(name, {**common, **t[name]}, []))
+            check = {"check_resolution": True} if name in ("neutral", "orbit") and t["resolution"]["check"] else {}
+            stages.append(PlannedStage(name, {**common, **t[name], **check}, []))
     if "figures" in scene.results:
         figs = figure_inputs(scene)
         ups = [s.name for s in stages if s.name in ("steady", "branch", "stability", "foldcurve",
@@ -198,14 +200,34 @@ def compute_stability(ctx, st, up):
                              "unstable_re": [min(bad), max(bad)] if bad else None}
     crossings = [sp for sp in b["special_points"] if sp["kind"] == "hopf"]
     return {"points": rows, "branches": verdict, "crossings": crossings,
-            "band": b["statistics"].get("eigen_band")}
+            "band": b["statistics"].get("eigen_band"), "resolution": _note(ctx, "eigenvalues")}
+
+
+def _note(ctx, what):
+    """The mesh level's resolution note (bifurc.resolution), logged once per stage."""
+    from .resolution import resolution_note
+    text = resolution_note(ctx.scene.mesh, what)
+    if text:
+        ctx.log(text)
+    return {"level": ctx.scene.mesh, "note": text}
 
 
 def compute_hopf(ctx, st, up):
     b = up["branch"][0]
     keys = ("re", "omega", "period", "branch", "mu_real", "stability", "converged", "y_min", "p_mid")
     hopf = [{k: sp.get(k) for k in keys} for sp in b["special_points"] if sp["kind"] == "hopf"]
-    return {"hopf": hopf, "count": len(hopf), "band": b["statistics"].get("eigen_band")}
+    resolution = _note(ctx, "Hopf points")
+    if st.inputs.get("check_resolution"):
+        from .resolution import check_hopf, format_hopf_check
+        rows = []
+        for sp in _branch_file(up).special_points:
+            if sp.kind == "hopf" and sp.state is not None:
+                rows.append(check_hopf(ctx.channel(), ctx.par(sp.param), sp.state, sp.param,
+                                       sp.data["omega"], log=ctx.log))
+                ctx.log(format_hopf_check(rows[-1]))
+        resolution["check"] = rows
+    return {"hopf": hopf, "count": len(hopf), "band": b["statistics"].get("eigen_band"),
+            "resolution": resolution}
 
 
 def compute_energy(ctx, st, up):
@@ -266,7 +288,12 @@ def compute_neutral(ctx, st, up):
                        ds=i["ds"], max_steps=i["max_steps"], log=ctx.log, checkpoint=str(st.folder / "neutral"),
                        stability={"nev": i["nev"], "band": (float(i["band"][0]), int(i["band"][1])),
                                   "backend": i["backend"]}, callback=_curve_progress(ctx, "hopf"))
-    return _curve_summary(r, "hopf", {"hopf": [{"re": a, "omega": w, "c_lambda": c0} for a, w in r["hopf"]]})
+    resolution = _note(ctx, "neutral curves")
+    if i.get("check_resolution"):
+        from .curve_commands import check_curve_points
+        resolution["check"] = check_curve_points(ctx.channel(), ctx.par(i["re_start"], c_lambda=c0), r["curves"])
+    return _curve_summary(r, "hopf", {"hopf": [{"re": a, "omega": w, "c_lambda": c0} for a, w in r["hopf"]],
+                                      "resolution": resolution})
 
 
 def _curve_progress(ctx, kind):
@@ -321,7 +348,11 @@ def compute_orbit(ctx, st, up):
             "eigenvalue": [float(lam.real), float(lam.imag)], "steps": i["steps"], "orbits": [row]}
     save_orbits(str(st.folder / "orbit.npz"), ch, [row], [series], [orbit.trajectory.states[0]],
                 [ChannelDAE(ch, parp).wall(steady)], meta)
-    return {**meta, "files": ["orbit.npz"]}
+    resolution = _note(ctx, "orbits and their Hopf points")
+    if i.get("check_resolution"):
+        from .resolution import check_leading_hopf
+        resolution["check"] = check_leading_hopf(ch, par, U, lam.imag, ctx.log)
+    return {**meta, "files": ["orbit.npz"], "resolution": resolution}
 
 
 def compute_figures(ctx, st, up):

@@ -21,6 +21,10 @@ LEVELS = {
     "coarse": (8, 30, 54, 16),      # 2 944 triangles
     "medium": (20, 80, 130, 28),    # 12 880 triangles
     "fine": (40, 140, 204, 48),     # 36 864 triangles, 140 beam elements
+    # fine with section C's columns and the rows x1.5: the counts the c_lambda = 100 Hopf
+    # family needs (benchmarks/dynamic_resolution.py: A and B changed it by 0 and 0.03 in Re
+    # at x1.5, C and the rows by 0.44 and 0.49)
+    "dynamic": (40, 140, 306, 72),  # 69 984 triangles, 314 659 dofs
 }
 
 
@@ -101,6 +105,7 @@ class ChannelMesh:
     Lu: float
     L: float
     Ld: float
+    counts: tuple = ()      # (columns in A, B, C, rows) it was built from
 
     @property
     def beam_nodes(self):
@@ -142,4 +147,4 @@ def channel_mesh(level="coarse", Lu=5.0, L=5.0, Ld=30.0, scale=1.0, counts=None)
     v10, v01, v11 = v00 + ny1, v00 + 1, v00 + ny1 + 1
     # every quad split along the same diagonal: its midpoint lies halfway between spines
     t = np.hstack([np.vstack([v00, v10, v11]), np.vstack([v00, v11, v01])])
-    return ChannelMesh(level, MeshTri(p, t), xs, ys, Lu, L, Ld)
+    return ChannelMesh(level, MeshTri(p, t), xs, ys, Lu, L, Ld, tuple(int(c) for c in counts))

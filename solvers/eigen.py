@@ -135,11 +135,11 @@ def _ritz_pairs(backend):
     raise ValueError(f"backend must be 'slepc' or 'arpack', got {backend!r}")
 
 
-def _one_norm(A):
+def one_norm(A):
     return float(abs(A).sum(axis=0).max()) if A.nnz else 0.0
 
 
-def _normalise(X):
+def normalise_columns(X):
     """Unit 2-norm columns with their largest-modulus entry real positive (so the same
     eigenvector from two targets or backends compares equal, and conj() is its partner's)."""
     X = X / np.linalg.norm(X, axis=0)
@@ -154,10 +154,10 @@ def _purified_pairs(op, nu, X, nu_rtol):
     if len(nu) == 0:
         return nu, X
     Phi = op.apply(X) / nu
-    return op.sigma + 1.0 / nu, _normalise(Phi)
+    return op.sigma + 1.0 / nu, normalise_columns(Phi)
 
 
-def _residuals(A, M, mu, Phi, norm_A, norm_M):
+def pencil_residuals(A, M, mu, Phi, norm_A, norm_M):
     R = A @ Phi - (M @ Phi) * mu
     plain = np.linalg.norm(R, axis=0)          # the columns of Phi have unit norm
     return plain, plain / (norm_A + np.abs(mu) * norm_M + 1e-300)
@@ -171,7 +171,7 @@ DUPLICATE_RTOL = 1e-3       # eigenvalues this close (relative) may be copies ..
 DUPLICATE_SIN = 0.1         # ... and are, when the eigenvector is this close to their span
 
 
-def _merge(mu, Phi, res, scaled, duplicate_rtol=DUPLICATE_RTOL):
+def merge_copies(mu, Phi, res, scaled, duplicate_rtol=DUPLICATE_RTOL):
     """Drop duplicates: an eigenvalue within duplicate_rtol (relative) of eigenvalues already
     kept whose eigenvector lies within DUPLICATE_SIN of the span of their eigenvectors (so a
     genuinely multiple eigenvalue keeps all its independent vectors). Smallest residual wins."""
@@ -200,7 +200,7 @@ def _guess(start, sigma, nev):
     return np.asarray(Phi)[:, near]
 
 
-def _format_complex(z):
+def format_complex(z):
     z = complex(z)
     if z.imag == 0:
         return f"{z.real:g}"
@@ -230,7 +230,7 @@ def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
         infinite and dropped.
     merge_rtol: relative size of Im mu under which an eigenvalue counts as real (it gets no
         added conjugate).  Copies of one eigenvalue from different targets are merged by
-        _merge (eigenvalues within DUPLICATE_RTOL whose eigenvectors agree).
+        merge_copies (eigenvalues within DUPLICATE_RTOL whose eigenvectors agree).
     cover: None, or (omega_max, half_width): after the targets, add targets i w in the
         middle of every part of the strip |Re mu| <= half_width, 0 <= Im mu <= omega_max
         that no trusted disc covers (up to FILL_ROUNDS rounds), so that no eigenvalue near
@@ -248,7 +248,7 @@ def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
     real_pencil = not (np.iscomplexobj(A.data) or np.iscomplexobj(M.data))
     ritz_pairs = _ritz_pairs(backend)
     ncv = min(A.shape[0] - 1, ncv or max(2 * nev + 1, 20))
-    norm_A, norm_M = _one_norm(A), _one_norm(M)
+    norm_A, norm_M = one_norm(A), one_norm(M)
     residual_tol = 100 * tol if residual_tol is None else residual_tol
 
     mus, vectors, radius, converged, ops = [], [], [], [], []
@@ -259,7 +259,7 @@ def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
         op = ShiftInvert(A, M, sigma, factorize)
         nu, X = ritz_pairs(op, nev, ncv, tol, maxiter, op.start_vector(seed, _guess(start, sigma, nev)))
         mu, Phi = _purified_pairs(op, nu, X, nu_rtol)
-        _, scaled = _residuals(A, M, mu, Phi, norm_A, norm_M)
+        _, scaled = pencil_residuals(A, M, mu, Phi, norm_A, norm_M)
         good = scaled <= residual_tol
         mus.append(mu[good])
         vectors.append(Phi[:, good])
@@ -269,7 +269,7 @@ def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
         del op                                  # release the factorisation before the next
         if not queue and cover is not None and rounds < FILL_ROUNDS:
             rounds += 1
-            queue = [w for w in (1j * 0.5 * (a + b) for a, b in _strip_gaps(np.array(done), radius, *cover))
+            queue = [w for w in (1j * 0.5 * (a + b) for a, b in strip_gaps(np.array(done), radius, *cover))
                      if min(abs(w - t) for t in done) > 1e-9 * max(1.0, abs(w))]
     added = np.array(done[len(targets):], dtype=complex)
     targets = np.array(done, dtype=complex)
@@ -280,18 +280,18 @@ def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
         pair = np.abs(mu.imag) > merge_rtol * np.maximum(1.0, np.abs(mu))
         mu = np.concatenate([mu, mu[pair].conj()])
         Phi = np.hstack([Phi, Phi[:, pair].conj()])
-    res, scaled = _residuals(A, M, mu, Phi, norm_A, norm_M)
-    mu, Phi, res, scaled = _merge(mu, Phi, res, scaled)
+    res, scaled = pencil_residuals(A, M, mu, Phi, norm_A, norm_M)
+    mu, Phi, res, scaled = merge_copies(mu, Phi, res, scaled)
     order = np.lexsort((-mu.imag, -mu.real))
 
-    band = "targets " + ", ".join(_format_complex(s) for s in targets) + \
+    band = "targets " + ", ".join(format_complex(s) for s in targets) + \
         "; trusted discs |mu - target| <= " + ", ".join(
             f"{r:.3g}" + ("" if c >= nev else f" (only {c} of {nev} converged)")
             for r, c in zip(radius, converged))
     if len(added):
-        band += "; targets " + ", ".join(_format_complex(s) for s in added) + " added to cover the axis"
+        band += "; targets " + ", ".join(format_complex(s) for s in added) + " added to cover the axis"
     if cover is not None:
-        gaps = _strip_gaps(targets, radius, *cover)
+        gaps = strip_gaps(targets, radius, *cover)
         band += (f"; the strip |Re mu| <= {cover[1]:g}, 0 <= Im mu <= {cover[0]:g} is covered" if not gaps
                  else "; NOT covered: Im mu in " + ", ".join(f"({a:.3g}, {b:.3g})" for a, b in gaps))
     if conjugates and real_pencil:
@@ -308,7 +308,7 @@ def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
 FILL_ROUNDS = 3      # rounds of targets added by eigs_near(cover=...)
 
 
-def _strip_gaps(targets, radius, omega_max, half_width):
+def strip_gaps(targets, radius, omega_max, half_width):
     """Parts (a, b) of 0 <= w <= omega_max where the strip |Re mu| <= half_width at
     Im mu = w lies outside every trusted disc: a disc of radius r at the target t covers
     the strip for |w - Im t| < sqrt(r^2 - (|Re t| + h)^2), h = min(half_width, r / 2) (a

@@ -58,7 +58,7 @@ def test_defaults_are_filled_in():
     ({"stability": {"band": [3.0, 0]}}, "[stability] band: must be [omega_max >= 0, targets in [1, 50]]"),
     ({"model": {"law": "newer"}}, "[model] law: must be one of new, old (got 'newer')"),
     ({"model": {"beam": "stiff"}}, "[model] beam: must be one of elastic, rigid (got 'stiff')"),
-    ({"scene": {"mesh": "huge"}}, "[scene] mesh: must be one of coarse, medium, fine (got 'huge')"),
+    ({"scene": {"mesh": "huge"}}, "[scene] mesh: must be one of coarse, medium, fine, dynamic (got 'huge')"),
     ({"scene": {"results": ["branch", "bifurcations"]}},
      "[scene] results: unknown entry 'bifurcations'; allowed: steady, branch, folds, stability, hopf"),
     ({"scene": {"results": ["energy"]}}, "[energy] points is required by the result 'energy'"),
@@ -90,7 +90,7 @@ def test_bad_files_on_the_command_line(tmp_path, capsys):
     good = tmp_path / "good.toml"
     good.write_text('[scene]\nresults = ["steady"]\n[steady]\nre = 190\n')
     assert main(["run", str(good), "--dry-run", "--mesh", "tiny"]) == 2
-    assert "--mesh: must be one of coarse, medium, fine (got 'tiny')" in capsys.readouterr().err
+    assert "--mesh: must be one of coarse, medium, fine, dynamic (got 'tiny')" in capsys.readouterr().err
 
 
 # ---- the plan

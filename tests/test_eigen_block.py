@@ -1,0 +1,53 @@
+"""The block band solve (solvers/eigen_block.py) against dense QZ on the model pencils:
+every finite eigenvalue in the strip along the axis is found to the strict tolerance, every
+other one it reports lies within its disc and has the sign of its real part right, and the
+unstable count in the covered region is QZ's."""
+import numpy as np
+import pytest
+
+from solvers.eigen_block import band_shifts, block_band
+from solvers.pencils import pencil
+
+STRIP = 0.05
+
+
+def _in_strip(mu, omega_max):
+    return mu[(np.abs(mu.real) <= STRIP) & (np.abs(mu.imag) <= omega_max)]
+
+
+@pytest.mark.parametrize("name, omega_max", [("oseen_beam", 3.0), ("imaginary_pair", 2.0),
+                                             ("far_unstable", 3.0)])
+def test_the_strip_is_found_as_by_qz(name, omega_max):
+    A, M, qz = pencil(name)
+    r = block_band(A, M, omega_max, strip=STRIP, block=4, max_dim=200)
+    assert "is covered" in r.band
+    want = _in_strip(qz, omega_max)
+    inner = want[np.abs(want.real) <= 0.8 * STRIP]      # (an eigenvalue on the strip's edge may
+    for m in want:                                       # be classed either way)
+        assert np.min(np.abs(r.eigenvalues - m)) < 1e-6 * max(1.0, abs(m))
+    for m in inner:
+        assert np.min(np.abs(r.eigenvalues - m)) < 1e-8 * max(1.0, abs(m))
+    for m in r.eigenvalues:     # every reported one is QZ's; off the strip its sign is certain
+        k = np.argmin(np.abs(qz - m))
+        assert abs(qz[k] - m) < 1e-4 * max(1.0, abs(m))
+        if abs(m.real) > STRIP:
+            assert np.sign(qz[k].real) == np.sign(m.real)
+    covered = lambda z: min(abs(z - t) for t in r.targets) <= max(r.trust_radius)
+    unstable_qz = sum(1 for m in qz if m.real > 0 and abs(m.imag) <= omega_max and covered(m))
+    assert sum(1 for m in r.eigenvalues if m.real > 0) >= unstable_qz
+
+
+def test_the_unstable_pair_on_the_strips_edge_is_counted():
+    """far_unstable: the pair 0.05 +- 2i sits on the strip's edge; found and counted."""
+    A, M, qz = pencil("far_unstable")
+    r = block_band(A, M, 3.0, strip=STRIP, block=4, max_dim=200)
+    pair = r.eigenvalues[np.argmin(np.abs(r.eigenvalues - (0.05 + 2j)))]
+    assert abs(pair - (0.05 + 2j)) < 1e-6
+    assert sum(1 for m in r.eigenvalues if m.real > 0) == sum(1 for m in qz if m.real > 0) == 2
+
+
+def test_shifts_split_the_axis():
+    shifts = band_shifts(3.0)
+    assert [s for s, _, _ in shifts] == [0.75j, 2.25j]
+    assert shifts[0][1] == 0.0 and shifts[-1][2] == 3.0
+    assert len(band_shifts(4.5)) == 3

@@ -1,0 +1,74 @@
+"""What each mesh level resolves (bifurc.resolution.VALIDITY), the note on levels not validated
+for dynamics, and --check-resolution (a Hopf point or eigenvalues relocated on the next rung).
+
+The independent facts these are checked against: the coarse c_lambda = 100 Hopf points are
+under-resolution modes that finer meshes do not have (README: bifurc accuracy finds the mode
+lost on coarse*1.5, and medium and fine have none near omega 0.91), and the c_lambda = 1600
+wall mode agrees between coarse and fine to 1e-4 (benchmarks/dynamics_sensitivity_*.json:
+fine -0.10254 + 1.16245i at Re 199, upper branch)."""
+import json
+
+import numpy as np
+
+from bifurc.channel import Channel
+from bifurc.cli import main
+from bifurc.crossings import hopf_newton
+from bifurc.params import make_parameters
+from bifurc.problem import ChannelProblem
+from bifurc.resolution import VALIDITY, check_hopf, next_rung, resolution_note, validity
+from channel.mesh import LEVELS
+
+
+def test_every_level_has_a_validity_record():
+    assert set(VALIDITY) == set(LEVELS)
+    for level, entry in VALIDITY.items():
+        assert entry["statics"]
+        note = resolution_note(level)
+        assert (note is None) == bool(entry["dynamics"])
+        if note is not None:
+            assert note.startswith("note: mesh " + level) and "\n" not in note
+            assert "--check-resolution" in note and entry["why"] in note
+
+
+def test_meshes_without_a_record_say_so():
+    note = resolution_note("coarse*1.5")
+    assert "not a named level" in note and validity("coarse*1.5") is None
+
+
+def test_the_next_rung_scales_every_count():
+    ch = Channel("coarse")
+    rung = next_rung(ch)
+    assert rung.cmesh.counts == (10, 38, 68, 20)            # (8, 30, 54, 16) x 1.25, even
+    assert rung.cmesh.Ld == ch.cmesh.Ld and rung.options == ch.options
+
+
+def test_a_coarse_hopf_point_is_lost_on_the_next_rung():
+    """The first coarse c_lambda = 100 Hopf point (Re 429.832601, omega 0.914448: README):
+    on coarse*1.25 no eigenvalue is near 0.914i at that Re, so the check reports the mode
+    lost, as the accuracy ladder found on coarse*1.5."""
+    ch = Channel("coarse")
+    par = make_parameters(re=429.832601, c_lambda=100.0)
+    U = ch.steady(par, branch="lower").U
+    h = hopf_newton(ChannelProblem(ch, par, energy=False), U, 429.832601, 0.914448)
+    assert abs(h.p - 429.832601) < 1e-5 and abs(h.omega - 0.914448) < 1e-5
+    row = check_hopf(ch, par, h.u, h.p, h.omega)
+    assert "lost" in row and row["rung"] == "custom10x38x68x20", row
+
+
+def test_stability_checks_its_eigenvalues_on_the_next_rung(tmp_path, capsys):
+    """bifurc stability --check-resolution on coarse, c_lambda 1600, Re 199, upper branch: the
+    note line in the output and the JSON, and the wall mode on coarse*1.25 within 1e-3 of
+    coarse (coarse and fine agree to 1e-4)."""
+    out = tmp_path / "st.json"
+    assert main(["stability", "--re", "199", "--c-lambda", "1600", "--branch", "upper",
+                 "--check-resolution", "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "note: mesh coarse is not validated for eigenvalues" in text
+    assert "resolution check on custom10x38x68x20" in text
+    data = json.loads(out.read_text())
+    assert data["resolution"]["note"].startswith("note: mesh coarse")
+    rows = data["resolution"]["check"]["eigenvalues"]
+    wall = min(rows, key=lambda r: abs(complex(*r["mu"]) - (-0.10254 + 1.16245j)))
+    assert abs(complex(*wall["mu"]) - (-0.10254 + 1.16245j)) < 1e-3
+    assert abs(wall["d_real"]) < 1e-3 and abs(wall["d_imag"]) < 1e-3
+    assert np.isfinite(data["resolution"]["check"]["seconds"])
