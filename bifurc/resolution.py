@@ -16,7 +16,18 @@ then a property of the coarser mesh.
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
+
+from channel.steady import solve_steady
+from channel.transfer import transfer_state
+from solvers.newton import NewtonError
+
+from .channel import Channel
+from .crossings import hopf_newton
+from .problem import ChannelProblem
+from .stability import spectrum
 
 __all__ = ["VALIDITY", "NEXT_RUNG", "validity", "resolution_note", "next_rung", "relocate_hopf",
            "check_hopf", "check_eigenvalues", "check_leading_hopf", "format_hopf_check"]
@@ -78,13 +89,11 @@ def resolution_note(level, what="eigenvalues and Hopf points"):
 def next_rung(channel, scale=NEXT_RUNG):
     """The channel on the next rung: every mesh count times `scale` (the same grading, the
     same geometry and model options)."""
-    from .channel import Channel
     counts = tuple(max(2, 2 * int(round(c * scale / 2))) for c in channel.cmesh.counts)
     return Channel(counts=counts, Ld=channel.cmesh.Ld, **channel.options)
 
 
 def _nearest_pair(problem, u, p, omega, nev=4):
-    from .stability import spectrum
     sp = spectrum(problem, u, p, nev=nev, targets=[1j * omega])
     pairs = sp.complex_pairs()
     return pairs[np.argmin(np.abs(pairs - 1j * omega))] if len(pairs) else None
@@ -94,10 +103,6 @@ def relocate_hopf(channel, par, u, re, omega, log=None):
     """dict(re, omega, u, phi, newton_iterations, start_eigenvalue) of the Hopf point of `channel` nearest the state u at
     (re, omega) (u: a state of this channel, e.g. moved from another mesh), or dict(lost=
     reason) when the mode is not there."""
-    from solvers.newton import NewtonError
-    from channel.steady import solve_steady
-    from .crossings import hopf_newton
-    from .problem import ChannelProblem
     p = par.replace(re=float(re))
     try:
         u = solve_steady(channel.model, p, u).x
@@ -128,8 +133,6 @@ def relocate_hopf(channel, par, u, re, omega, log=None):
 def check_hopf(channel, par, u, re, omega, log=None, scale=NEXT_RUNG):
     """The Hopf point (u, re, omega) of `channel` relocated on the next rung: a JSON-ready
     dict with the rung, its dofs, Re and omega there and the differences (or `lost`)."""
-    import time
-    from channel.transfer import transfer_state
     t0 = time.perf_counter()
     rung = next_rung(channel, scale)
     if log:
@@ -151,11 +154,6 @@ def check_eigenvalues(channel, par, u, eigenvalues, n=4, log=None, scale=NEXT_RU
     """The leading eigenvalues (the first n of `eigenvalues`, Im >= 0) of the steady state u
     recomputed on the next rung: one shift-invert target at each, the nearest eigenvalue
     there, and the difference."""
-    import time
-    from channel.transfer import transfer_state
-    from channel.steady import solve_steady
-    from .problem import ChannelProblem
-    from .stability import spectrum
     t0 = time.perf_counter()
     rung = next_rung(channel, scale)
     mus = [complex(m) for m in eigenvalues if complex(m).imag >= 0][:n]
