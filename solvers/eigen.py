@@ -200,6 +200,18 @@ def _guess(start, sigma, nev):
     return np.asarray(Phi)[:, near]
 
 
+def finish_pairs(A, M, mu, Phi, norm_A, norm_M, add_conjugates, merge_rtol):
+    """(mu, Phi, residuals, scaled residuals, order) of the pairs found from all targets: the
+    conjugates added (a real pencil), copies merged, the order by real part descending."""
+    if add_conjugates:
+        pair = np.abs(mu.imag) > merge_rtol * np.maximum(1.0, np.abs(mu))
+        mu = np.concatenate([mu, mu[pair].conj()])
+        Phi = np.hstack([Phi, Phi[:, pair].conj()])
+    res, scaled = pencil_residuals(A, M, mu, Phi, norm_A, norm_M)
+    mu, Phi, res, scaled = merge_copies(mu, Phi, res, scaled)
+    return mu, Phi, res, scaled, np.lexsort((-mu.imag, -mu.real))
+
+
 def format_complex(z):
     z = complex(z)
     if z.imag == 0:
@@ -274,15 +286,8 @@ def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
     added = np.array(done[len(targets):], dtype=complex)
     targets = np.array(done, dtype=complex)
 
-    mu = np.concatenate(mus)
-    Phi = np.hstack(vectors)
-    if conjugates and real_pencil:
-        pair = np.abs(mu.imag) > merge_rtol * np.maximum(1.0, np.abs(mu))
-        mu = np.concatenate([mu, mu[pair].conj()])
-        Phi = np.hstack([Phi, Phi[:, pair].conj()])
-    res, scaled = pencil_residuals(A, M, mu, Phi, norm_A, norm_M)
-    mu, Phi, res, scaled = merge_copies(mu, Phi, res, scaled)
-    order = np.lexsort((-mu.imag, -mu.real))
+    mu, Phi, res, scaled, order = finish_pairs(A, M, np.concatenate(mus), np.hstack(vectors),
+                                               norm_A, norm_M, conjugates and real_pencil, merge_rtol)
 
     band = "targets " + ", ".join(format_complex(s) for s in targets) + \
         "; trusted discs |mu - target| <= " + ", ".join(

@@ -33,7 +33,8 @@ import time
 import numpy as np
 import scipy.sparse as sp
 
-from .eigen import EigenResult, ShiftInvert, format_complex, merge_copies, normalise_columns, one_norm, pencil_residuals, strip_gaps
+from .eigen import (EigenResult, ShiftInvert, finish_pairs, format_complex, normalise_columns, one_norm,
+                    pencil_residuals, strip_gaps)
 
 __all__ = ["block_band", "block_disc", "band_shifts"]
 
@@ -146,14 +147,8 @@ def block_band(A, M, omega_max, strip=0.05, n_shifts=None, tol=1e-10, loose_tol=
     mu, Phi, strict = np.concatenate(mus), np.hstack(vecs), np.concatenate(stricts)
     _, scaled = pencil_residuals(A, M, mu, Phi, norm_A, norm_M)
     good = scaled <= np.where(strict, 100 * tol, 100 * loose_tol)
-    mu, Phi, strict = mu[good], Phi[:, good], strict[good]
-    if conjugates and real_pencil:
-        pair = np.abs(mu.imag) > merge_rtol * np.maximum(1.0, np.abs(mu))
-        mu = np.concatenate([mu, mu[pair].conj()])
-        Phi = np.hstack([Phi, Phi[:, pair].conj()])
-    res, scaled = pencil_residuals(A, M, mu, Phi, norm_A, norm_M)
-    mu, Phi, res, scaled = merge_copies(mu, Phi, res, scaled)
-    order = np.lexsort((-mu.imag, -mu.real))
+    mu, Phi, res, scaled, order = finish_pairs(A, M, mu[good], Phi[:, good], norm_A, norm_M,
+                                               conjugates and real_pencil, merge_rtol)
     gaps = strip_gaps(np.array(done), radius, omega_max, strip)
     loose = int(np.sum(np.abs(mu.real) > strip))
     band = ("block shift-invert, shifts " + ", ".join(format_complex(s) for s in done) +
