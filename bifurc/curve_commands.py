@@ -286,30 +286,6 @@ def run_neutral(args):
     from .commands import resolution_record
     summary["resolution"] = resolution_record(ch, "neutral curves")
     if getattr(args, "check_resolution", False):
+        from .resolution import check_curve_points
         summary["resolution"]["check"] = check_curve_points(ch, par, result["curves"])
     return _finish(args, "neutral", summary)
-
-
-def check_curve_points(ch, par, curves, per_curve=3):
-    """--check-resolution of neutral curves: `per_curve` points of each (first, middle, last,
-    of those with a stored state) relocated on the next rung at their own c_lambda."""
-    from .resolution import check_hopf, format_hopf_check
-    rows = []
-    for k, b in enumerate(curves):
-        stored = sorted(b.states)
-        if not stored:
-            print(f"  resolution check, curve {k}: no stored states, not checked", flush=True)
-            continue
-        picks = sorted({stored[0], stored[len(stored) // 2], stored[-1]})[:per_curve]
-        for i in picks:
-            x = b.states[i]
-            n = ch.model.n
-            u, re, omega = x[:n], float(x[n]), float(x[n + 1])
-            c = float(b.params[i])
-            row = check_hopf(ch, par.replace(c_lambda=c), u, re, omega,
-                             log=lambda m: print(m, file=sys.stderr))
-            row.update(curve=k, point=int(i), c_lambda=c)
-            print(f"  curve {k}, c_lambda {c:.6g}:" + format_hopf_check(row)[1:], flush=True)
-            rows.append(row)
-    return rows
-

@@ -16,6 +16,7 @@ then a property of the coarser mesh.
 """
 from __future__ import annotations
 
+import sys
 import time
 
 import numpy as np
@@ -30,7 +31,7 @@ from .problem import ChannelProblem
 from .stability import spectrum
 
 __all__ = ["VALIDITY", "NEXT_RUNG", "validity", "resolution_note", "next_rung", "relocate_hopf",
-           "check_hopf", "check_eigenvalues", "check_leading_hopf", "format_hopf_check"]
+           "check_hopf", "check_eigenvalues", "check_leading_hopf", "check_curve_points", "format_hopf_check"]
 
 NEXT_RUNG = 1.25          # the check's rung: every count times 1.25 (~1.56 x the dofs)
 HOPF_JUMP = (25.0, 0.25)  # |d Re| and |d omega| / omega beyond which the mode is lost
@@ -192,3 +193,26 @@ def format_hopf_check(row):
     return (f"  resolution check, Hopf Re {row['re']:.6f} omega {row['omega']:.6f}: on {row['rung']} "
             f"({row['dofs']} dofs) Re {row['rung_re']:.6f} omega {row['rung_omega']:.6f} "
             f"(dRe {row['d_re']:+.3g}, domega {row['d_omega']:+.3g}; {row['seconds']:.0f} s)")
+
+
+def check_curve_points(ch, par, curves, per_curve=3):
+    """--check-resolution of neutral curves: `per_curve` points of each (first, middle, last,
+    of those with a stored state) relocated on the next rung at their own c_lambda."""
+    rows = []
+    for k, b in enumerate(curves):
+        stored = sorted(b.states)
+        if not stored:
+            print(f"  resolution check, curve {k}: no stored states, not checked", flush=True)
+            continue
+        picks = sorted({stored[0], stored[len(stored) // 2], stored[-1]})[:per_curve]
+        for i in picks:
+            x = b.states[i]
+            n = ch.model.n
+            u, re, omega = x[:n], float(x[n]), float(x[n + 1])
+            c = float(b.params[i])
+            row = check_hopf(ch, par.replace(c_lambda=c), u, re, omega,
+                             log=lambda m: print(m, file=sys.stderr))
+            row.update(curve=k, point=int(i), c_lambda=c)
+            print(f"  curve {k}, c_lambda {c:.6g}:" + format_hopf_check(row)[1:], flush=True)
+            rows.append(row)
+    return rows

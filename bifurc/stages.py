@@ -290,7 +290,7 @@ def compute_neutral(ctx, st, up):
                                   "backend": i["backend"]}, callback=_curve_progress(ctx, "hopf"))
     resolution = _note(ctx, "neutral curves")
     if i.get("check_resolution"):
-        from .curve_commands import check_curve_points
+        from .resolution import check_curve_points
         resolution["check"] = check_curve_points(ctx.channel(), ctx.par(i["re_start"], c_lambda=c0), r["curves"])
     return _curve_summary(r, "hopf", {"hopf": [{"re": a, "omega": w, "c_lambda": c0} for a, w in r["hopf"]],
                                       "resolution": resolution})
