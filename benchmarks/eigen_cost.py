@@ -18,7 +18,9 @@ For each level (coarse, medium, fine) and representative state (lower branch: c_
   solve at the neighbouring branch point Re - dRe (its eigenvectors start the Krylov
   runs), as along a branch.
 The eigen solves are timed warm (the complex pattern analysed once before), as along a
-branch, where every factorisation after the first reuses its analysis.
+branch, where every factorisation after the first reuses its analysis.  Each row also has
+the ratio of process CPU seconds (lu_full_cpu: the solve's CPU time over the full real LU's),
+which a loaded machine disturbs less than wall time (both are single-threaded).
 
 Single-threaded on purpose (set OMP/MKL/OPENBLAS_NUM_THREADS=1 before running, as every
 LU compared must use the same thread setting; the script sets them if unset).
@@ -48,9 +50,15 @@ REGION_RE, OMEGA_MAX = -0.5, 3.0
 DRE = {1600.0: 0.5, 100.0: 3.0}          # neighbouring branch point for the reuse strategies
 
 
+CPU = {}          # process CPU seconds of the last timed() call: on a loaded machine the
+                  # single-threaded CPU time of an LU and of an eigen solve are far steadier
+                  # than their wall times, so their ratio is reported too
+
+
 def timed(fn):
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     out = fn()
+    CPU["last"] = time.process_time() - c0
     return time.perf_counter() - t0, out
 
 
@@ -77,6 +85,7 @@ def lu_options(J, B, level):
     out = {}
     linear._PATTERNS.clear()
     out["real_full_s"], F = timed(lambda: linear.factorize(J))
+    out["real_full_cpu_s"] = CPU["last"]
     out["real_numeric_s"] = min(timed(lambda: linear.factorize(J))[0] for _ in range(2))
     out["real_solve_s"] = min(timed(lambda: F.solve(b))[0] for _ in range(3))
     out["real_solve_complex_rhs_s"] = min(timed(lambda: F.solve(b + 1j * b[::-1]))[0] for _ in range(3))
@@ -126,14 +135,16 @@ def run_strategy(name, problem, U, p, neighbour):
         cache(*neighbour)                            # the previous branch point
         f0 = dict(linear.FACTOR_STATS)
         seconds, sp_ = timed(lambda: cache(U, p))
+        counts_cpu = CPU["last"]
     else:
         f0 = dict(linear.FACTOR_STATS)
         seconds, sp_ = timed(lambda: spectrum(problem, U, p, **opts))
+        counts_cpu = CPU["last"]
     counts = {"factorizations": linear.FACTOR_STATS["factorizations"] - f0["factorizations"],
               "factorizations_real": sp_.stats.get("factorizations_real"),
               "factorizations_complex": sp_.stats.get("factorizations_complex"),
               "solves": sp_.stats.get("solves"), "factor_s": sp_.stats.get("factor_seconds"),
-              "solve_s": sp_.stats.get("solve_seconds")}
+              "solve_s": sp_.stats.get("solve_seconds"), "cpu_s": counts_cpu}
     return seconds, sp_, counts
 
 
@@ -166,6 +177,7 @@ def measure(level, states, strategies, state_dir):
             row = {"level": level, "dofs": int(ch.model.n), "c_lambda": cl, "re": re,
                    "strategy": name, "seconds": seconds,
                    "lu_full": seconds / lu["real_full_s"], "lu_numeric": seconds / lu["real_numeric_s"],
+                   "lu_full_cpu": counts["cpu_s"] / lu["real_full_cpu_s"],
                    **counts, "found": len(spec.eigenvalues), "in_region": len(mu),
                    "missing_vs_first": [str(np.round(m, 5)) for m in missing(reference, mu)],
                    "max_residual": float(np.max(spec.residuals, initial=0.0)),
@@ -178,12 +190,12 @@ def measure(level, states, strategies, state_dir):
 
 
 def table(rows):
-    print(f"\n| level | dofs | state | strategy | wall s | LU (full) | LU (numeric) | fact. real/complex "
-          f"| solves | in region | missing |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    print(f"\n| level | dofs | state | strategy | wall s | LU (full) | LU (numeric) | LU (full, CPU s) "
+          f"| fact. real/complex | solves | in region | missing |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         print(f"| {r['level']} | {r['dofs']} | {r['c_lambda']:g}/{r['re']:g} | {r['strategy']} | "
-              f"{r['seconds']:.2f} | {r['lu_full']:.2f} | {r['lu_numeric']:.1f} | "
+              f"{r['seconds']:.2f} | {r['lu_full']:.2f} | {r['lu_numeric']:.1f} | {r['lu_full_cpu']:.2f} | "
               f"{r['factorizations_real']}/{r['factorizations_complex']} | {r['solves']} | "
               f"{r['in_region']} | {len(r['missing_vs_first'])} |")
     print("\nLU options (s): level, real full / numeric / solve, complex PARDISO full / numeric / solve, "

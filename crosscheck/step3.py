@@ -5,8 +5,13 @@ then BDF2 time stepping (pyoomph's default scheme) at dt = 0.01 with the nominal
     crosscheck/.venv/bin/python crosscheck/step3.py --level q1 --t-end 60
 
 Records t, p_mid and y_b(L/2) every step (crosscheck/results/step3_<level>_t<t_end>.npz) and fits
-p_mid(t) = p_inf + sum_k exp(g_k t) (a_k cos w_k t + b_k sin w_k t) with two modes started
-at the eigenvalues of step 2 (wall mode and slow mode), reporting the fitted growth rates.
+p_mid(t) and y_mid(t) = c + sum_k exp(g_k t) (a_k cos w_k t + b_k sin w_k t) for t > FIT_FROM
+with three modes started at the wall mode and the slow mode of step 2 and at -0.1 + 3.1i (a
+damped omega ~ 3.1 mode that the first fits of the record showed; the wall mode's fitted rate
+moves by 0.03 without it), reporting the fitted growth rates.  A record that is still being
+written (or was cut short) is fitted by
+
+    crosscheck/.venv/bin/python crosscheck/step3.py --level q1 --t-end 60 --fit-only
 """
 from __future__ import annotations
 
@@ -47,6 +52,22 @@ def fit_modes(t, p, guesses):
     return modes, float(np.sqrt(np.mean(r.fun ** 2))), r.x
 
 
+FIT_FROM = 5.0                 # leave out the start-up transient (modes with Re mu < -0.4)
+GUESSES = [complex(-0.1, 1.16), complex(-0.05, 0.1), complex(-0.1, 3.1)]
+
+
+def fit_record(T, P, Y):
+    """Fitted modes of p_mid and y_mid over t > FIT_FROM, and how many wall-mode periods that is."""
+    skip = T > FIT_FROM
+    out = {"fit_from": FIT_FROM, "fit_to": float(T[-1]),
+           "wall_periods": float((T[-1] - FIT_FROM) * GUESSES[0].imag / (2 * np.pi))}
+    for name, x in (("p_mid", P), ("y_mid", Y)):
+        modes, rms, _ = fit_modes(T[skip], x[skip], GUESSES)
+        out[name] = {"modes": [[m_.real, m_.imag] for m_ in modes], "rms": rms,
+                     "std": float(np.std(x[skip]))}
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--level", default="q1")
@@ -54,9 +75,17 @@ def main(argv=None):
     ap.add_argument("--c-lambda", type=float, default=1600.0)
     ap.add_argument("--dt", type=float, default=0.01)
     ap.add_argument("--t-end", type=float, default=60.0)
+    ap.add_argument("--fit-only", action="store_true", help="fit the record written so far, no run")
     a = ap.parse_args(argv)
     t0 = time.perf_counter()
     tag = f"step3_{a.level}_t{a.t_end:g}"
+    if a.fit_only:
+        d = np.load(os.path.join(HERE, "results", tag + ".npz"))
+        res = {"level": a.level, "re": a.reynolds, "c_lambda": a.c_lambda, "dt": a.dt,
+               "steps": int(len(d["t"])), **fit_record(d["t"], d["p_mid"], d["y_mid"])}
+        write_json(os.path.join(HERE, "results", tag + "_fit.json"), res)
+        log("fit", res)
+        return
     pb = FSIChannel(a.level, re=190.0, c_lambda=1.01 * a.c_lambda)
     pb.set_output_directory(os.path.join("/tmp", f"cc_{tag}_{os.getpid()}"))
     rec = {"t": [], "p_mid": [], "y_mid": []}
@@ -91,11 +120,7 @@ def main(argv=None):
     res = {"level": a.level, "re": a.reynolds, "c_lambda": a.c_lambda, "dt": a.dt, "t_end": float(T[-1]),
            "steps": len(T), "seconds": time.perf_counter() - t0, "perturbed_state": o0}
     try:
-        skip = T > 2.0                      # leave out the start-up transient
-        modes, rms, _ = fit_modes(T[skip], P[skip], [complex(-0.1, 1.16), complex(-0.05, 0.1)])
-        res["fit_modes"] = [[m_.real, m_.imag] for m_ in modes]
-        res["fit_rms"] = rms
-        log("fitted modes:", modes, "rms", rms)
+        res.update(fit_record(T, P, np.array(rec["y_mid"])))
     except Exception as exc:                # a fit failure must not lose the record
         res["fit_error"] = str(exc)
     write_json(out + ".json", res)

@@ -75,6 +75,11 @@ class ShiftInvert:
 
     def __init__(self, A, M, sigma, factorize=None):
         self.A, self.M, self.sigma = A, M, complex(sigma)
+        # M shares J's sparsity pattern (so that A - sigma M keeps one PARDISO analysis), but
+        # most of those entries are zeros: on fine 5.3M stored, 2.2M nonzero, and the product
+        # with the zeros dropped takes 0.023 s instead of 0.075 s for two complex columns
+        self.M_product = sp.csr_matrix(M, copy=True)
+        self.M_product.eliminate_zeros()
         self.n = A.shape[0]
         real = not (np.iscomplexobj(A.data) or np.iscomplexobj(M.data) or self.sigma.imag)
         self.dtype = np.dtype(np.float64 if real else np.complex128)
@@ -93,7 +98,7 @@ class ShiftInvert:
         return x
 
     def apply(self, x):
-        return self.solve(self.M @ x)
+        return self.solve(self.M_product @ x)
 
     def start_vector(self, seed=0, guess=None):
         """T^2 x for a random unit x (twice: see the module notes), plus, when `guess` holds
@@ -200,14 +205,16 @@ def _guess(start, sigma, nev):
     return np.asarray(Phi)[:, near]
 
 
-def finish_pairs(A, M, mu, Phi, norm_A, norm_M, add_conjugates, merge_rtol):
-    """(mu, Phi, residuals, scaled residuals, order) of the pairs found from all targets: the
-    conjugates added (a real pencil), copies merged, the order by real part descending."""
+def finish_pairs(mu, Phi, res, scaled, add_conjugates, merge_rtol):
+    """(mu, Phi, residuals, scaled residuals, order) of the pairs found from all targets (res,
+    scaled: their pencil residuals): the conjugates added (a real pencil: the conjugate pair
+    has the conjugate residual vector, so the same norms), copies merged, the order by real
+    part descending."""
     if add_conjugates:
         pair = np.abs(mu.imag) > merge_rtol * np.maximum(1.0, np.abs(mu))
         mu = np.concatenate([mu, mu[pair].conj()])
         Phi = np.hstack([Phi, Phi[:, pair].conj()])
-    res, scaled = pencil_residuals(A, M, mu, Phi, norm_A, norm_M)
+        res, scaled = np.concatenate([res, res[pair]]), np.concatenate([scaled, scaled[pair]])
     mu, Phi, res, scaled = merge_copies(mu, Phi, res, scaled)
     return mu, Phi, res, scaled, np.lexsort((-mu.imag, -mu.real))
 
@@ -263,7 +270,7 @@ def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
     norm_A, norm_M = one_norm(A), one_norm(M)
     residual_tol = 100 * tol if residual_tol is None else residual_tol
 
-    mus, vectors, radius, converged, ops = [], [], [], [], []
+    mus, vectors, residuals, radius, converged, ops = [], [], [], [], [], []
     queue, done, rounds = list(targets), [], 0
     while queue:
         sigma = queue.pop(0)
@@ -271,10 +278,11 @@ def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
         op = ShiftInvert(A, M, sigma, factorize)
         nu, X = ritz_pairs(op, nev, ncv, tol, maxiter, op.start_vector(seed, _guess(start, sigma, nev)))
         mu, Phi = _purified_pairs(op, nu, X, nu_rtol)
-        _, scaled = pencil_residuals(A, M, mu, Phi, norm_A, norm_M)
+        plain, scaled = pencil_residuals(A, M, mu, Phi, norm_A, norm_M)
         good = scaled <= residual_tol
         mus.append(mu[good])
         vectors.append(Phi[:, good])
+        residuals.append((plain[good], scaled[good]))
         radius.append(float(np.max(np.abs(mu[good] - sigma), initial=0.0)))
         converged.append(int(good.sum()))
         ops.append((op.solves, op.factor_seconds, op.solve_seconds, op.calls))
@@ -286,8 +294,10 @@ def eigs_near(A, M, targets, nev=6, backend="slepc", tol=1e-10, factorize=None,
     added = np.array(done[len(targets):], dtype=complex)
     targets = np.array(done, dtype=complex)
 
-    mu, Phi, res, scaled, order = finish_pairs(A, M, np.concatenate(mus), np.hstack(vectors),
-                                               norm_A, norm_M, conjugates and real_pencil, merge_rtol)
+    mu, Phi, res, scaled, order = finish_pairs(np.concatenate(mus), np.hstack(vectors),
+                                               np.concatenate([r for r, _ in residuals]),
+                                               np.concatenate([r for _, r in residuals]),
+                                               conjugates and real_pencil, merge_rtol)
 
     band = "targets " + ", ".join(format_complex(s) for s in targets) + \
         "; trusted discs |mu - target| <= " + ", ".join(

@@ -9,22 +9,30 @@ certain; that is where the cost of the strict solve went (benchmarks/eigen_block
 the ill-conditioned eigenvalues near Re mu = -0.45 held every disc at 170-300 vectors).
 
 For a shift sigma, T = (A - sigma M)^{-1} M and mu = sigma + 1/nu.  A block of `block`
-vectors is expanded per step (one sparse solve with `block` right-hand sides through
-Factorization.solve, measured 2.5-3.3 single solves for 8), orthogonalised by two passes of
-block classical Gram-Schmidt.  The Ritz pairs (nu, y) of the block Hessenberg matrix H_k
-have the Arnoldi residual ||T x - nu x|| = ||R_k y_{last block}|| for x = V_k y.  In the
-order of decreasing |nu| (nearest sigma first) each must pass its test; the trusted disc
-|mu - sigma| <= r ends before the first that does not, and the shift is done when r
-covers its part of the strip.  The first-order error of mu is res / |nu|^2 (normal case);
-the loose test asks it to be below `sign_margin` |Re mu|, and below loose_tol |mu - sigma|.
+vectors is expanded per step (one sparse solve with `block` right-hand sides through the
+public Factorization.solve of solvers.linear, which takes an n x b array), orthogonalised by
+classical Gram-Schmidt with a second pass where the first cancelled a column (the
+Daniel-Gragg-Kaufman-Stewart test), and the new block by Cholesky QR twice.  The default is
+block = 1, plain shift-invert Arnoldi: on fine (c_lambda 1600, Re 210, one run, CPU seconds
+per CPU second of a real LU) block 1 cost 6.7 LU, block 2 8.6, and the earlier default 8
+(with Householder QR and purification by a solve) 12.1.  Blocks need more vectors for the
+same discs (75 solves at block 1, 112 at 2, 278 at 8), and a solve of 2 or 8 right-hand
+sides costs more than the Krylov steps it saves.
+The Ritz pairs (nu, y) of the block Hessenberg matrix H_k have the Arnoldi residual
+||T x - nu x|| = ||R_k y_{last block}|| for x = V_k y.  In the order of decreasing |nu|
+(nearest sigma first) each must pass its test; the trusted disc |mu - sigma| <= r ends
+before the first that does not, and the shift is done when r covers its part of the strip.
+The first-order error of mu is res / |nu|^2 (normal case); the loose test asks it to be
+below `sign_margin` |Re mu|, and below loose_tol |mu - sigma|.
 A Ritz value farther from sigma than the disc to be covered, by more than its error
 estimate / sign_margin, also ends the walk: the disc is then trusted out to that distance
 without converging the eigenvalue beyond it (before, the radius was that of the farthest
 converged eigenvalue, so the first eigenvalue outside the disc had to converge too, and
 near the channel's ill-conditioned cluster at Re mu -0.45 that held every disc at 150-300
 vectors).
-Accepted vectors are purified (phi = T x / nu, one block solve) and their pencil residuals
-checked, as in solvers.eigen.
+Accepted vectors are purified, phi = T x / nu, without a solve: the Arnoldi relation
+T V_k = V_{k+b} H_{k+b,k} gives T x exactly; their pencil residuals are then checked, as in
+solvers.eigen.
 """
 from __future__ import annotations
 
@@ -47,30 +55,52 @@ def band_shifts(omega_max, n_shifts=None, offset=0.0):
     return [(offset + 1j * 0.5 * (a + b), a, b) for a, b in zip(edges[:-1], edges[1:])]
 
 
-def block_disc(op, r_needed, strip, tol=1e-10, loose_tol=1e-6, sign_margin=0.1, block=8,
+def _orthonormal(W):
+    """(Q, R) with W = Q R, Q orthonormal: Cholesky QR twice (two small Gram matrices and a
+    b x b inverse, where Householder QR of the tall block cost 0.2 s per block on fine);
+    Householder QR where the block is too near rank-deficient for Cholesky."""
+    try:
+        R1 = np.linalg.cholesky(W.conj().T @ W).conj().T
+        Q = W @ np.linalg.inv(R1)
+        R2 = np.linalg.cholesky(Q.conj().T @ Q).conj().T
+        Q = Q @ np.linalg.inv(R2)
+        if np.max(np.abs(Q.conj().T @ Q - np.eye(W.shape[1]))) <= 1e-12:
+            return Q, R2 @ R1
+    except np.linalg.LinAlgError:
+        pass
+    return np.linalg.qr(W)
+
+
+def block_disc(op, r_needed, strip, tol=1e-10, loose_tol=1e-6, sign_margin=0.1, block=1,
                max_dim=480, seed=0):
     """(mu, Phi, strict, radius, stats): eigenpairs of the pencil behind `op` (a ShiftInvert)
     nearest op.sigma until the trusted radius reaches r_needed (or max_dim vectors);
     strict[j]: mu[j] lies in the strip and was converged to tol."""
     sigma, n = op.sigma, op.n
-    stats = {"orth_seconds": 0.0, "ritz_seconds": 0.0}
+    stats = {"orth_seconds": 0.0, "ritz_seconds": 0.0, "second_passes": 0}
     rng = np.random.default_rng(seed)
     X = rng.standard_normal((n, block)) + 1j * rng.standard_normal((n, block))
     X = op.apply(op.apply(X.astype(complex)))          # no component of the infinite eigenvalues
     V = np.empty((n, max_dim + block), complex, order="F")
-    V[:, :block], _ = np.linalg.qr(X)
+    V[:, :block], _ = _orthonormal(X)
     H = np.zeros((max_dim + block, max_dim), complex)
     k, radius, nu, Y, accepted = 0, 0.0, np.zeros(0, complex), None, np.zeros(0, bool)
     while k + block <= max_dim:
         W = op.apply(V[:, k:k + block])
         t = time.perf_counter()
         Vk = V[:, :k + block]
+        before = np.linalg.norm(W, axis=0)
         C = (W.conj().T @ Vk).conj().T                 # = Vk^H W without a conjugate copy of Vk
         W -= Vk @ C
-        C2 = (W.conj().T @ Vk).conj().T                # second pass: orthogonal to round-off
-        W -= Vk @ C2
-        Q, R = np.linalg.qr(W)
-        H[:k + block, k:k + block] = C + C2
+        # a second pass where the first cancelled more than 1 - 1/sqrt(2) of a column (the
+        # Daniel-Gragg-Kaufman-Stewart test): then W is orthogonal to round-off
+        if np.any(np.linalg.norm(W, axis=0) < 0.7071 * before):
+            C2 = (W.conj().T @ Vk).conj().T
+            W -= Vk @ C2
+            C += C2
+            stats["second_passes"] += 1
+        Q, R = _orthonormal(W)
+        H[:k + block, k:k + block] = C
         H[k + block:k + 2 * block, k:k + block] = R
         V[:, k + block:k + 2 * block] = Q
         stats["orth_seconds"] += time.perf_counter() - t
@@ -103,8 +133,9 @@ def block_disc(op, r_needed, strip, tol=1e-10, loose_tol=1e-6, sign_margin=0.1, 
             break
     keep = np.flatnonzero(accepted)
     conv = len(keep)
-    X = V[:, :k] @ Y[:, keep]
-    Phi = op.apply(X) / nu[keep] if conv else np.zeros((n, 0), complex)
+    # purified vectors T x / nu for the Ritz vectors x = V_k y, without a solve: the Arnoldi
+    # relation T V_k = V_{k+b} H_{k+b,k} gives T x = V_{k+b} (H_{k+b,k} y)
+    Phi = V[:, :k + block] @ (H[:k + block, :k] @ (Y[:, keep] / nu[keep]))
     mu = sigma + 1.0 / nu[keep]
     strict = np.abs(mu.real) <= strip
     stats.update(vectors=k, converged=conv, radius=radius)
@@ -112,7 +143,7 @@ def block_disc(op, r_needed, strip, tol=1e-10, loose_tol=1e-6, sign_margin=0.1, 
 
 
 def block_band(A, M, omega_max, strip=0.05, n_shifts=None, tol=1e-10, loose_tol=1e-6,
-               sign_margin=0.1, block=8, max_dim=480, factorize=None, conjugates=True,
+               sign_margin=0.1, block=1, max_dim=480, factorize=None, conjugates=True,
                merge_rtol=1e-6, seed=0, offset=0.0) -> EigenResult:
     """The eigenvalues of A phi = mu M phi in the discs of shifts i w along 0 <= Im mu <=
     omega_max (band_shifts), each disc grown until it covers its part of the strip |Re mu|
@@ -145,9 +176,9 @@ def block_band(A, M, omega_max, strip=0.05, n_shifts=None, tol=1e-10, loose_tol=
             queue = [(offset + 1j * 0.5 * (a + b), np.hypot(0.5 * (b - a), abs(offset) + strip))
                      for a, b in gaps]
     mu, Phi, strict = np.concatenate(mus), np.hstack(vecs), np.concatenate(stricts)
-    _, scaled = pencil_residuals(A, M, mu, Phi, norm_A, norm_M)
+    plain, scaled = pencil_residuals(A, M, mu, Phi, norm_A, norm_M)
     good = scaled <= np.where(strict, 100 * tol, 100 * loose_tol)
-    mu, Phi, res, scaled, order = finish_pairs(A, M, mu[good], Phi[:, good], norm_A, norm_M,
+    mu, Phi, res, scaled, order = finish_pairs(mu[good], Phi[:, good], plain[good], scaled[good],
                                                conjugates and real_pencil, merge_rtol)
     gaps = strip_gaps(np.array(done), radius, omega_max, strip)
     loose = int(np.sum(np.abs(mu.real) > strip))

@@ -1,6 +1,7 @@
 """Sparse direct factorisations behind one small interface.
 
-`factorize(A)` returns an object with `solve(b, transpose=False)`; everything in bifurc
+`factorize(A)` returns an object with `solve(b, transpose=False)` (b: one right-hand side, or
+an n x k block of them in one call); everything in bifurc
 (Newton, continuation, shift-invert eigen solves, time stepping) goes through it, so the
 fastest factorisation available here is used everywhere and benchmarks compare against it.
 

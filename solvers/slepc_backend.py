@@ -54,7 +54,7 @@ def slepc_ritz_pairs(op, nev, ncv, tol, maxiter, v0):
     """Ritz pairs (nu, X) of T = (A - sigma M)^{-1} M for the nev eigenvalues nearest
     op.sigma, with nu = 1 / (mu - sigma); same contract as the ARPACK backend."""
     _require_complex_petsc()
-    A, M = petsc_matrix(op.A), petsc_matrix(op.M)
+    A, M = petsc_matrix(op.A), petsc_matrix(op.M_product)   # M without its stored zeros
     eps = SLEPc.EPS().create(comm=PETSc.COMM_SELF)
     eps.setOperators(A, M)
     eps.setProblemType(SLEPc.EPS.ProblemType.GNHEP)

@@ -15,11 +15,12 @@ def _in_strip(mu, omega_max):
     return mu[(np.abs(mu.real) <= STRIP) & (np.abs(mu.imag) <= omega_max)]
 
 
+@pytest.mark.parametrize("block", [1, 4])          # 1: plain Arnoldi, the default
 @pytest.mark.parametrize("name, omega_max", [("oseen_beam", 3.0), ("imaginary_pair", 2.0),
                                              ("far_unstable", 3.0)])
-def test_the_strip_is_found_as_by_qz(name, omega_max):
+def test_the_strip_is_found_as_by_qz(name, omega_max, block):
     A, M, qz = pencil(name)
-    r = block_band(A, M, omega_max, strip=STRIP, block=4, max_dim=200)
+    r = block_band(A, M, omega_max, strip=STRIP, block=block, max_dim=200)
     assert "is covered" in r.band
     want = _in_strip(qz, omega_max)
     inner = want[np.abs(want.real) <= 0.8 * STRIP]      # (an eigenvalue on the strip's edge may
@@ -40,7 +41,7 @@ def test_the_strip_is_found_as_by_qz(name, omega_max):
 def test_the_unstable_pair_on_the_strips_edge_is_counted():
     """far_unstable: the pair 0.05 +- 2i sits on the strip's edge; found and counted."""
     A, M, qz = pencil("far_unstable")
-    r = block_band(A, M, 3.0, strip=STRIP, block=4, max_dim=200)
+    r = block_band(A, M, 3.0, strip=STRIP, max_dim=200)
     pair = r.eigenvalues[np.argmin(np.abs(r.eigenvalues - (0.05 + 2j)))]
     assert abs(pair - (0.05 + 2j)) < 1e-6
     assert sum(1 for m in r.eigenvalues if m.real > 0) == sum(1 for m in qz if m.real > 0) == 2
@@ -51,3 +52,15 @@ def test_shifts_split_the_axis():
     assert [s for s, _, _ in shifts] == [0.75j, 2.25j]
     assert shifts[0][1] == 0.0 and shifts[-1][2] == 3.0
     assert len(band_shifts(4.5)) == 3
+
+
+def test_the_block_is_orthonormalised_even_when_nearly_dependent():
+    """Cholesky QR twice, and Householder QR where the Gram matrix is not positive definite."""
+    from solvers.eigen_block import _orthonormal
+    rng = np.random.default_rng(1)
+    W = rng.standard_normal((500, 4)) + 1j * rng.standard_normal((500, 4))
+    W[:, 3] = W[:, 2] + 1e-13 * W[:, 1]                # all but dependent columns
+    for X in (W[:, :3], W):
+        Q, R = _orthonormal(X)
+        assert np.allclose(Q.conj().T @ Q, np.eye(X.shape[1]), atol=1e-12)
+        assert np.allclose(Q @ R, X, atol=1e-12 * np.linalg.norm(X))
