@@ -40,10 +40,12 @@ AXIS_STRIP = 0.05              # a band search covers |Re mu| <= AXIS_STRIP alon
 #     30): fewer Krylov-Schur restarts (the default);
 # "targets_reuse": as "targets_wide", and in a SpectrumCache the previous point's
 #     eigenvectors join the random start vectors (measured: no fewer applications).
-# "block_strip": block shift-invert Arnoldi (solvers.eigen_block) from one shift per 1.5 of
-#     omega; the eigenvalues in the strip |Re mu| <= AXIS_STRIP converged to tol, the others
-#     in the shifts' discs to 1e-6 once the sign of Re mu is certain.  Explicit targets (the
-#     crossing locator's) keep Krylov-Schur.
+# "block_strip": shift-invert Arnoldi (solvers.eigen_block, block 1 by default) from one
+#     shift per 1.5 of omega; the eigenvalues in the strip |Re mu| <= AXIS_STRIP converged to
+#     tol, the others in the shifts' discs to 1e-6 once the sign of Re mu is certain (fine,
+#     1600/210: 6.7 LU against 16.0 for targets_wide in one run).  Explicit targets (the
+#     crossing locator's) keep Krylov-Schur.  Not yet the default: the medium c_lambda = 100
+#     trace comparison (issue 24) has not been run.
 STRATEGIES = {"targets": {"ncv": None, "reuse": False},
               "targets_wide": {"ncv": "wide", "reuse": False},
               "targets_reuse": {"ncv": "wide", "reuse": True},

@@ -52,19 +52,23 @@ def fit_modes(t, p, guesses):
     return modes, float(np.sqrt(np.mean(r.fun ** 2))), r.x
 
 
-FIT_FROM = 5.0                 # leave out the start-up transient (modes with Re mu < -0.4)
+FIT_FROM = (5.0, 10.0)         # fit windows t > FIT_FROM: the start-up transient (modes with
+                               # Re mu < -0.4) left out; the second window shows how much the
+                               # fitted rates depend on where the fit starts
 GUESSES = [complex(-0.1, 1.16), complex(-0.05, 0.1), complex(-0.1, 3.1)]
 
 
 def fit_record(T, P, Y):
-    """Fitted modes of p_mid and y_mid over t > FIT_FROM, and how many wall-mode periods that is."""
-    skip = T > FIT_FROM
-    out = {"fit_from": FIT_FROM, "fit_to": float(T[-1]),
-           "wall_periods": float((T[-1] - FIT_FROM) * GUESSES[0].imag / (2 * np.pi))}
-    for name, x in (("p_mid", P), ("y_mid", Y)):
-        modes, rms, _ = fit_modes(T[skip], x[skip], GUESSES)
-        out[name] = {"modes": [[m_.real, m_.imag] for m_ in modes], "rms": rms,
-                     "std": float(np.std(x[skip]))}
+    """Fitted modes of p_mid and y_mid over t > each FIT_FROM, with the wall-mode periods covered."""
+    out = {}
+    for t0 in FIT_FROM:
+        skip = T > t0
+        row = {"fit_to": float(T[-1]), "wall_periods": float((T[-1] - t0) * GUESSES[0].imag / (2 * np.pi))}
+        for name, x in (("p_mid", P), ("y_mid", Y)):
+            modes, rms, _ = fit_modes(T[skip], x[skip], GUESSES)
+            row[name] = {"modes": [[m_.real, m_.imag] for m_ in modes], "rms": rms,
+                         "std": float(np.std(x[skip]))}
+        out[f"fit_from_{t0:g}"] = row
     return out
 
 

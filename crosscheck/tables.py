@@ -97,5 +97,25 @@ def step2():
     return out
 
 
+def step3(name="step3_q1_t60.json"):
+    """The time-stepping run against the same code's eigenvalues (step 2, q1, upper branch)."""
+    r, e = load(name) or load(name.replace(".json", "_fit.json")), load("step2_c1600_q1.json")
+    out = ["### Step 3: time stepping at (1600, 199, upper), pyoomph q1, BDF2, dt 0.01", "",
+           "| fit window | wall periods | signal | wall mode (fit) | slow mode (fit) | omega ~ 3.1 mode (fit) | fit rms / signal std |",
+           "|---|---|---|---|---|---|---|"]
+    if not r:
+        return out + ["| not run | | | | | | |"]
+    for key in sorted((k for k in r if k.startswith("fit_from_")), key=lambda k: float(k[9:])):
+        row = r[key]
+        for sig in ("p_mid", "y_mid"):
+            m = row[sig]["modes"]
+            out.append(f"| t in ({key[9:]}, {row['fit_to']:g}] | {row['wall_periods']:.1f} | {sig} | {mu(m[0])} | "
+                       f"{mu(m[1])} | {mu(m[2])} | {row[sig]['rms'] / row[sig]['std']:.1e} |")
+    evs = (e or {}).get("upper_199", {}).get("eigenvalues")
+    out += ["", f"Eigenvalues of the same code and mesh (step 2, q1): wall mode {mu(near(evs, 1.0, 1.4))}, "
+            f"slow mode {mu(near(evs, 0.05, 0.2))}."]
+    return out
+
+
 if __name__ == "__main__":
-    print("\n".join(step1() + [""] + step2()))
+    print("\n".join(step1() + [""] + step2() + [""] + step3()))
