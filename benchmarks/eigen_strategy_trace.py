@@ -7,6 +7,7 @@ factorisations of each trace.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/eigen_strategy_trace.py LEVEL C_LAMBDA RE0 RE1 \
         [--band 4,5] [--ds 2.5] [--strategies targets_wide,block_strip] [--json out.json]
+        [--against earlier.json]
 """
 import argparse
 import json
@@ -57,6 +58,8 @@ if __name__ == "__main__":
     ap.add_argument("--band", default="3,4"), ap.add_argument("--ds", type=float, default=0.5)
     ap.add_argument("--strategies", default="targets_wide,block_strip")
     ap.add_argument("--json")
+    ap.add_argument("--against", help="a JSON file of an earlier run of this script: its runs come "
+                    "first in the comparison (so the two strategies of a long trace can run apart)")
     a = ap.parse_args()
     w, n = a.band.split(",")
     runs = [trace(a.level, a.c_lambda, a.re0, a.re1, (float(w), int(n)), a.ds, s)
@@ -65,8 +68,13 @@ if __name__ == "__main__":
         print(f"{r['strategy']}: {r['points']} points, {r['seconds']:.0f} s, {r['factorizations']} LU, "
               f"Hopf {[(round(h['re'], 8), round(h['omega'], 8)) for h in r['hopf']]}, "
               f"not located {r['not_located']}", flush=True)
-    result = {"runs": runs, "comparison": compare(*runs[:2])}
-    print(json.dumps(result["comparison"]))
+    if a.against:
+        with open(a.against) as f:
+            runs = json.load(f)["runs"] + runs
+    result = {"runs": runs}
+    if len(runs) >= 2:
+        result["comparison"] = compare(*runs[:2])
+        print(json.dumps(result["comparison"]))
     if a.json:
         with open(a.json, "w") as f:
             json.dump(result, f, indent=1)
