@@ -99,7 +99,7 @@ def step2():
 
 def step3(name="step3_q1_t60.json"):
     """The time-stepping run against the same code's eigenvalues (step 2, q1, upper branch)."""
-    r, e = load(name) or load(name.replace(".json", "_fit.json")), load("step2_c1600_q1.json")
+    r, e = load(name.replace(".json", "_fit.json")), load("step2_c1600_q1.json")
     out = ["### Step 3: time stepping at (1600, 199, upper), pyoomph q1, BDF2, dt 0.01", "",
            "| fit window | wall periods | signal | wall mode (fit) | slow mode (fit) | omega ~ 3.1 mode (fit) | fit rms / signal std |",
            "|---|---|---|---|---|---|---|"]
