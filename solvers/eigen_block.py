@@ -77,7 +77,7 @@ def block_disc(op, r_needed, strip, tol=1e-10, loose_tol=1e-6, sign_margin=0.1, 
     nearest op.sigma until the trusted radius reaches r_needed (or max_dim vectors);
     strict[j]: mu[j] lies in the strip and was converged to tol."""
     sigma, n = op.sigma, op.n
-    stats = {"orth_seconds": 0.0, "ritz_seconds": 0.0, "second_passes": 0}
+    stats = {"orth_seconds": 0.0, "ritz_seconds": 0.0}
     rng = np.random.default_rng(seed)
     X = rng.standard_normal((n, block)) + 1j * rng.standard_normal((n, block))
     X = op.apply(op.apply(X.astype(complex)))          # no component of the infinite eigenvalues
@@ -98,7 +98,6 @@ def block_disc(op, r_needed, strip, tol=1e-10, loose_tol=1e-6, sign_margin=0.1, 
             C2 = (W.conj().T @ Vk).conj().T
             W -= Vk @ C2
             C += C2
-            stats["second_passes"] += 1
         Q, R = _orthonormal(W)
         H[:k + block, k:k + block] = C
         H[k + block:k + 2 * block, k:k + block] = R
