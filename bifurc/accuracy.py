@@ -11,15 +11,22 @@ p_e = 1.95; all dimensionless, MODEL.md):
   202.8, ds 0.3, through both: benchmarks/fold_convergence.py);
 - p0: p_upstream, the pressure at the inlet's upper corner vertex (x = -Lu, y = 1;
   channel/observables.py) of the steady state at c_lambda = 1600, Re = 100 (one branch there);
-- hopf_re, hopf_omega: the c_lambda = 100 lower-branch Hopf point found on coarse at
-  Re 429.832601, omega 0.914448, followed up the ladder: on each rung the steady state at
-  the previous rung's Re_H, the eigenpair nearest i omega_prev (one shift-invert target),
-  then Newton on the minimally augmented Hopf system (continuation.hopfcurve) at fixed
-  c_lambda; a Newton failure or a jump (|d omega| > 0.25 omega or |d Re| > 25) ends the
-  ladder with "mode lost" instead of a value;
+- hopf_re, hopf_omega: the first c_lambda = 100 lower-branch Hopf point of the model (the
+  omega 3.17 mode; README "Which mesh resolves what") on the dynamic family (its own
+  rungs, --hopf-rungs): fine's counts with section C's columns and the rows times r, the
+  counts that set this mode (A and B stay fine's; r = 1 is fine, r = 1.5 is `dynamic`),
+  h = 1/r.  It starts from fine's trace-located point (HOPF_FINE) and is followed up the
+  ladder: on each rung the steady state at the previous rung's Re_H, the eigenpair nearest
+  i omega_prev (one shift-invert target), then Newton on the minimally augmented Hopf
+  system (continuation.hopfcurve) at fixed c_lambda; a Newton failure or a jump
+  (|d omega| > 0.25 omega or |d Re| > 25) ends the ladder with "mode lost" instead of a value;
 - period: the period T of the cycle with amplitude A (default 0.05) along the Hopf point's
-  eigenvector, Re free (the constraint of solvers.orbit_family.cycle_from_hopf), on the
-  first rung, for each N; the cycle of one N starts the next.
+  eigenvector, Re free (the constraint of solvers.orbit_family.cycle_from_hopf), for each N;
+  the cycle of one N starts the next.  A COARSE-MESH PROPERTY and a test of the time
+  discretisation's order: it runs on coarse*r of the first --rungs entry from the coarse
+  Hopf point near Re 429.83 (omega 0.914), an under-resolution mode that finer meshes do
+  not have (bifurc.resolution), because an orbit of the resolved mode (T 1.98 on 314 659
+  dofs) is N times that state.
 
 Cost of a rung: wall seconds, factorisations and solves (solvers.linear.FACTOR_STATS), and
 lu_equivalents = seconds / lu_seconds, lu_seconds one numeric factorisation of that rung's
@@ -49,10 +56,14 @@ ORDER_RANGE = (0.5, 8.0)        # observed orders outside: not in the asymptotic
 FOLD_C_LAMBDA, FOLD_TRACE = 1600.0, (201.0, 202.8, 0.3)        # Re start, stop, ds
 P0_RE, P0_C_LAMBDA = 100.0, 1600.0
 HOPF_C_LAMBDA = 100.0
+HOPF_FINE = (484.752930, 3.173373)     # `bifurc branch --mesh fine --c-lambda 100 --stability --band 4,5`
 HOPF_COARSE = (429.832601, 0.914448)   # `bifurc branch --c-lambda 100 --re-start 400 --re-stop 500 --stability`
+                                       # (the period ladder's start: a coarse-mesh property)
+HOPF_RUNGS = (1.0, 1.25, 1.5)          # dynamic-family rungs: fine, x1.25, dynamic
 PERIOD_AMPLITUDE = 0.05
 
-__all__ = ["richardson", "extrapolate", "mesh_h", "pareto_front", "Meter", "fold_rung", "p0_rung", "hopf_rung",
+__all__ = ["richardson", "extrapolate", "mesh_h", "dynamic_counts", "pareto_front", "Meter", "fold_rung",
+           "p0_rung", "hopf_rung",
            "period_ladder", "plot_accuracy", "QUANTITIES", "LADDERS"]
 
 
@@ -147,8 +158,18 @@ def mesh_h(scale):
     return float(np.sqrt(channel_mesh("coarse").n_triangles / channel_mesh("coarse", scale=scale).n_triangles))
 
 
-def _rung_row(channel, scale, meter, lu):
-    return {"rung": float(scale), "h": mesh_h(scale), "mesh": channel.level, "dofs": int(channel.model.n),
+def dynamic_counts(scale):
+    """Mesh counts of the dynamic family's rung r: fine's columns in A and B, section C's
+    columns and the rows times r (rounded to even numbers as channel.mesh does); r = 1.5 is
+    the `dynamic` level."""
+    from channel.mesh import LEVELS
+    a, b, c, rows = LEVELS["fine"]
+    return (a, b) + tuple(max(2, 2 * int(round(n * scale / 2))) for n in (c, rows))
+
+
+def _rung_row(channel, scale, meter, lu, h=None):
+    h = mesh_h(scale) if h is None else h
+    return {"rung": float(scale), "h": h, "mesh": channel.level, "dofs": int(channel.model.n),
             "triangles": int(channel.cmesh.n_triangles), **meter.row(lu)}
 
 
@@ -181,20 +202,24 @@ def p0_rung(scale):
     return _rung_row(ch, scale, m, lu_seconds(ch, st.U, par)), float(st.observables["p_upstream"])
 
 
-def hopf_rung(scale, re_guess, omega_guess):
-    """(row, hopf) on coarse*scale from the mode nearest i omega_guess at Re = re_guess (lower
+def hopf_rung(scale, re_guess, omega_guess, family="dynamic"):
+    """(row, hopf) on rung `scale` of `family` ("dynamic": dynamic_counts(scale), h = 1/scale;
+    "coarse": coarse*scale) from the mode nearest i omega_guess at Re = re_guess (lower
     branch, c_lambda = 100): hopf = dict(re, omega, start_eigenvalue, u, phi (-J phi = i omega
     B phi)), or dict(lost=reason) when the mode is not there (bifurc.resolution.relocate_hopf:
     no eigenvalue near i omega_guess, a Newton failure or a jump)."""
     from .channel import Channel
     from .params import make_parameters
     from .resolution import relocate_hopf
-    ch = Channel("coarse", scale=scale)
+    if family not in ("dynamic", "coarse"):
+        raise ValueError(f"family must be dynamic or coarse (got {family!r})")
+    ch = Channel(counts=dynamic_counts(scale)) if family == "dynamic" else Channel("coarse", scale=scale)
     par = make_parameters(re=re_guess, c_lambda=HOPF_C_LAMBDA)
     with Meter() as m:
         U = ch.steady(par, branch="lower").U
         hopf = relocate_hopf(ch, par, U, re_guess, omega_guess)
-    return _rung_row(ch, scale, m, lu_seconds(ch, U, par)), hopf
+    h = 1.0 / scale if family == "dynamic" else None
+    return _rung_row(ch, scale, m, lu_seconds(ch, U, par), h), hopf
 
 
 def period_ladder(scale, hopf, steps, amplitude=PERIOD_AMPLITUDE, tol=1e-8, log=None):
@@ -287,22 +312,28 @@ def check_arguments(args):
                                f"them (got {args.quantity!r})")
     quantities = list(QUANTITIES) if "all" in names else [q for q in QUANTITIES if q in names]
     rungs = _number_list("rungs", args.rungs, float, 0.5, 4.0, "mesh scales r (coarse*r)")
+    hopf_rungs = _number_list("hopf_rungs", args.hopf_rungs, float, 0.5, 2.5,
+                              "scales r of the dynamic family (section C columns and rows x r)")
     steps = _number_list("steps", args.steps, int, 10, 2000, "integers (BDF2 steps per period)")
     if not args.amplitude > 0:
         raise ParameterError(f"amplitude must be > 0 (got {args.amplitude})")
     if args.plot and not str(args.plot).lower().endswith((".png", ".pdf", ".svg")):
         raise ParameterError(f"plot must be a .png, .pdf or .svg file (got {args.plot!r})")
-    return quantities, rungs, steps
+    return quantities, rungs, hopf_rungs, steps
 
 
 def add_accuracy_command(sub):
     p = sub.add_parser("accuracy", help="accuracy ladders: folds, p0, a Hopf point and a cycle period "
                        "on refined meshes and time steps; orders, Richardson limits, cost")
     p.add_argument("--quantity", default="folds,p0,hopf", help="folds, p0, hopf, period or all, or a "
-                   "comma list (default folds,p0,hopf: ~27 min on r = 1,1.5,2; period: 13 min at N = 20, "
-                   "33 min at N = 40, about twice per doubling; measured on a loaded 2-core machine)")
-    p.add_argument("--rungs", default="1,1.5,2", help="mesh scales r of coarse*r, increasing, in "
-                   "[0.5, 4] (default 1,1.5,2; medium is about coarse*2)")
+                   "comma list (default folds,p0,hopf: folds and p0 ~15 min on r = 1,1.5,2, hopf ~15 min "
+                   "on the dynamic family; period (coarse): 13 min at N = 20, 33 min at N = 40, about "
+                   "twice per doubling; measured on a loaded 2-core machine)")
+    p.add_argument("--rungs", default="1,1.5,2", help="mesh scales r of coarse*r for folds, p0 and "
+                   "period, increasing, in [0.5, 4] (default 1,1.5,2; medium is about coarse*2)")
+    p.add_argument("--hopf-rungs", default=",".join(f"{r:g}" for r in HOPF_RUNGS), help="scales r of "
+                   "the Hopf ladder's dynamic family (fine's counts, section C columns and rows x r; "
+                   "r = 1.5 is the dynamic level), increasing, in [0.5, 2.5] (default 1,1.25,1.5)")
     p.add_argument("--steps", default="20,40,80", help="BDF2 steps per period of the period ladder, "
                    "increasing integers >= 10 (default 20,40,80), on the first rung's mesh")
     p.add_argument("--amplitude", type=float, default=PERIOD_AMPLITUDE, help="amplitude of the "
@@ -328,14 +359,28 @@ def _print_ladder(name, lad):
         print(f"  mode lost on rung {lad['lost']['rung']:g}: {lad['lost']['reason']}")
 
 
+def _lost(result, quantity, rung, hopf, row, note, where):
+    note(f"accuracy: Hopf mode lost on the {where}: {hopf['lost']}")
+    for name in LADDERS[quantity]:
+        result["ladders"].setdefault(name, {"variable": "mesh", "rungs": [],
+                                            "analysis": extrapolate([], [])})["lost"] = \
+            {"rung": rung, "reason": hopf["lost"], "start_eigenvalue": hopf.get("start_eigenvalue"),
+             "seconds": row["seconds"]}
+
+
 def run_accuracy(args):
     from .commands import failure_names, note
     from .storage import write_json
-    quantities, rungs, steps = check_arguments(args)
-    result = {"quantities": quantities, "rungs": rungs, "steps": steps, "amplitude": args.amplitude,
+    quantities, rungs, hopf_rungs, steps = check_arguments(args)
+    result = {"quantities": quantities, "rungs": rungs, "hopf_rungs": hopf_rungs, "steps": steps,
+              "amplitude": args.amplitude,
               "settings": {"law": "new", "outlet": "parallel", "p_e": 1.95, "fold_c_lambda": FOLD_C_LAMBDA,
                            "p0": {"re": P0_RE, "c_lambda": P0_C_LAMBDA, "observable": "p_upstream"},
-                           "hopf": {"c_lambda": HOPF_C_LAMBDA, "coarse_start": HOPF_COARSE}},
+                           "hopf": {"c_lambda": HOPF_C_LAMBDA, "fine_start": HOPF_FINE,
+                                    "family": "fine's counts, section C columns and rows x r (r = 1.5: dynamic)"},
+                           "period": {"coarse_start": HOPF_COARSE,
+                                      "note": "a coarse-mesh property: the coarse Hopf point is an "
+                                              "under-resolution mode (bifurc.resolution)"}},
               "ladders": {}}
     saved = lambda: f"the rungs done are in {args.json}" if args.json else "rungs done: see the progress lines"
     t_start = time.perf_counter()
@@ -359,36 +404,32 @@ def run_accuracy(args):
         with failure_names(f"accuracy: p0 on coarse*{r:g}", saved):
             row, value = p0_rung(r)
         add("p0", "mesh", row, value)
-    first = None
-    re, omega = HOPF_COARSE
-    for r in rungs if ("hopf" in quantities or "period" in quantities) else []:
-        with failure_names(f"accuracy: Hopf point on coarse*{r:g} from Re {re:.6g}, omega {omega:.6g}", saved):
+    re, omega = HOPF_FINE
+    for r in hopf_rungs if "hopf" in quantities else []:
+        where = f"dynamic family r = {r:g} ({'x'.join(map(str, dynamic_counts(r)))})"
+        with failure_names(f"accuracy: Hopf point on the {where} from Re {re:.6g}, omega {omega:.6g}", saved):
             row, hopf = hopf_rung(r, re, omega)
         if "lost" in hopf:
-            note(f"accuracy: Hopf mode lost on coarse*{r:g}: {hopf['lost']}")
-            for name in LADDERS["hopf"]:
-                result["ladders"].setdefault(name, {"variable": "mesh", "rungs": [],
-                                                    "analysis": extrapolate([], [])})["lost"] = \
-                    {"rung": r, "reason": hopf["lost"], "start_eigenvalue": hopf.get("start_eigenvalue"),
-                     "seconds": row["seconds"]}
+            _lost(result, "hopf", r, hopf, row, note, where)
             if args.json:
                 write_json(args.json, result)
             break
-        first = first or hopf
-        if "hopf" in quantities:
-            row.update(start_eigenvalue=hopf["start_eigenvalue"], newton_iterations=hopf["newton_iterations"])
-            add("hopf_re", "mesh", row, hopf["re"])
-            add("hopf_omega", "mesh", row, hopf["omega"])
+        row.update(start_eigenvalue=hopf["start_eigenvalue"], newton_iterations=hopf["newton_iterations"])
+        add("hopf_re", "mesh", row, hopf["re"])
+        add("hopf_omega", "mesh", row, hopf["omega"])
         re, omega = hopf["re"], hopf["omega"]
-        if "hopf" not in quantities:
-            break
     if "period" in quantities:
-        if first is None:
-            raise RunFailed(f"accuracy: period: no Hopf point on coarse*{rungs[0]:g} to start the "
-                            f"cycles from; {saved()}")
-        ladder = period_ladder(rungs[0], first, steps, args.amplitude, log=note)
+        r = rungs[0]
+        note(f"accuracy: period: a COARSE-MESH PROPERTY (a test of the time discretisation): the cycle "
+             f"of the coarse*{r:g} Hopf point near Re {HOPF_COARSE[0]:g}, an under-resolution mode")
+        with failure_names(f"accuracy: the period ladder's Hopf point on coarse*{r:g}", saved):
+            _, first = hopf_rung(r, *HOPF_COARSE, family="coarse")
+        if "lost" in first:
+            raise RunFailed(f"accuracy: period: no Hopf point on coarse*{r:g} to start the cycles from "
+                            f"({first['lost']}); {saved()}")
+        ladder = period_ladder(r, first, steps, args.amplitude, log=note)
         for N in steps:
-            with failure_names(f"accuracy: period with N = {N} on coarse*{rungs[0]:g}", saved):
+            with failure_names(f"accuracy: period with N = {N} on coarse*{r:g}", saved):
                 row, (T, re_cycle) = next(ladder)
             row["re"] = re_cycle
             add("period", "steps", row, T)

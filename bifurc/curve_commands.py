@@ -252,7 +252,7 @@ def _range(text):
 
 def run_neutral(args):
     from .commands import _band
-    from .curves import neutral_curves
+    from .curves import hopf_rows, neutral_curves
     stem = _start_run(args, "neutral", ("c_lambda", "re_start", "re_stop"))
     if args.branch not in ("lower", "upper"):
         raise ParameterError(f"--branch must be lower or upper (got {args.branch!r})")
@@ -282,7 +282,7 @@ def run_neutral(args):
     print("Hopf points at c_lambda = %g: %s" % (args.c_lambda, ", ".join(
         f"Re = {r:.6f} (omega {w:.6f})" for r, w in result["hopf"]) or "none"))
     summary = _report(result, "hopf", args)
-    summary["hopf"] = [{"re": r, "omega": w, "c_lambda": args.c_lambda} for r, w in result["hopf"]]
+    summary["hopf"] = hopf_rows(result, args.c_lambda)
     from .commands import resolution_record
     summary["resolution"] = resolution_record(ch, "neutral curves")
     if getattr(args, "check_resolution", False):

@@ -317,6 +317,21 @@ def double_hopf_rows(problem, curves, log=None):
     return rows
 
 
+def hopf_rows(result, c_lambda):
+    """The JSON rows of a neutral_curves result's one-parameter Hopf points: Re, omega,
+    c_lambda, whether the branch loses or gains stability there as Re grows, and the
+    unstable count of the trace point before it (0 and "lost": the curve through it bounds
+    the region where the branch is stable; bifurc.plotting.plot_curves shades the other side)."""
+    trace = result["trace"]
+    counts = trace.observables.get("unstable_count") if trace is not None else None
+    rows = []
+    for h in [sp for sp in trace.special_points if sp.kind == "hopf" and sp.state is not None]:
+        before = None if counts is None else int(counts[min(max(h.index, 0), len(counts) - 1)])
+        rows.append({"re": float(h.param), "omega": float(abs(h.data["omega"])), "c_lambda": float(c_lambda),
+                     "stability": h.data.get("stability"), "unstable_before": before})
+    return rows
+
+
 def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
                    c_lambda_range=(10.0, 4000.0), re_max=1000.0, ds=5.0, max_steps=300,
                    stability=None, callback=None, log=None, trace_ds=1.0, u0=None,

@@ -4,9 +4,11 @@
 stages of the scene (bifurc.scenes), run or reused, a table of each result, and a table of
 the stages (run or reused, key, wall time); the results are copied into --out.
 
-`bifurc paper [--out DIR] [--mesh L] [--store DIR]`: the original work's main figures as
-far as our model gives them, i.e. the scenes scenes/c1600_diagram.toml and
-scenes/c500_diagram.toml (bifurcation diagrams with stability and energy tables), run
+`bifurc paper [--out DIR] [--mesh L] [--store DIR] [--without-plane]`: the original work's
+main figures as far as our model gives them, i.e. the scenes scenes/c1600_diagram.toml and
+scenes/c500_diagram.toml (bifurcation diagrams with stability and energy tables) and
+scenes/overview.toml (the Re-c_lambda plane: fold curves on coarse, the resolved neutral
+curve on dynamic), run
 through bifurc.scenes (stored stages reused), their figures and tables copied into one
 folder with report.md: our values beside the published ones of REFERENCE.md.  All
 quantities dimensionless."""
@@ -20,7 +22,9 @@ from pathlib import Path
 from .scenes import DEFAULT_STORE
 
 SCENES_DIR = Path(__file__).resolve().parent.parent / "scenes"
-PAPER_SCENES = ("c1600_diagram", "c500_diagram")
+PAPER_SCENES = ("c1600_diagram", "c500_diagram", "overview")
+PLANE_SCENE = "overview"         # its neutral stage runs on `dynamic`: about an hour the first time
+CUSP_CONVERGED = (3221.97, 201.5256)     # REFERENCE.md: c_lambda, Re over coarse, medium, fine
 
 # Published values (REFERENCE.md, "c_lambda = 1600"): fine mesh of 36 657 triangles; the
 # Hopf values are brackets from time stepping, not eigenvalues.
@@ -41,7 +45,7 @@ def add_run_command(sub):
     p.add_argument("--dry-run", action="store_true", help="print the plan (stages, run or reuse, keys) only")
     p.add_argument("--store", default=DEFAULT_STORE, help=f"store folder (default {DEFAULT_STORE})")
     p.add_argument("--out", help="folder for the tables, JSON and figures (default out/<scene name>)")
-    p.add_argument("--mesh", help="mesh level, overriding the scene's (coarse, medium, fine)")
+    p.add_argument("--mesh", help="mesh level (coarse, medium, fine, dynamic), overriding the scene's and every stage's own")
     p.add_argument("--json", metavar="FILE", help="also write the run record (stages, keys, times) as JSON")
     p.set_defaults(run=run_command)
 
@@ -68,7 +72,7 @@ def run_command(args):
     from .storage import write_json
     scene = load_scene(args.scene, args.mesh)
     stages = plan(scene, args.store)
-    print(f"scene {scene.name} ({scene.source}), mesh {scene.mesh}, store {args.store}, "
+    print(f"scene {scene.name} ({scene.source}), mesh {scene.mesh_text()}, store {args.store}, "
           f"code version {code_version()}", flush=True)
     if args.dry_run:
         print_plan(stages)
@@ -91,10 +95,12 @@ def run_command(args):
 
 def add_paper_command(sub):
     p = sub.add_parser("paper", help="the c_lambda = 1600 and 500 diagrams with stability and energy "
-                       "tables, figures and a report of ours against the published values")
+                       "tables, the Re-c_lambda plane, figures and a report of ours against the published values")
     p.add_argument("--out", default="paper", help="output folder (default paper/)")
     p.add_argument("--mesh", help="mesh level for every scene (default: the scenes', coarse)")
     p.add_argument("--store", default=DEFAULT_STORE, help=f"store folder (default {DEFAULT_STORE})")
+    p.add_argument("--without-plane", action="store_true", help="leave out the Re-c_lambda plane "
+                   f"(scenes/{PLANE_SCENE}.toml, whose resolved neutral curve takes about an hour the first time)")
     p.set_defaults(run=run_paper)
 
 
@@ -103,8 +109,10 @@ def run_paper(args):
     t0 = time.perf_counter()
     runs = []
     for name in PAPER_SCENES:
+        if name == PLANE_SCENE and getattr(args, "without_plane", False):
+            continue
         scene = load_scene(SCENES_DIR / f"{name}.toml", args.mesh)
-        print(f"scene {scene.name} ({scene.source}), mesh {scene.mesh}", flush=True)
+        print(f"scene {scene.name} ({scene.source}), mesh {scene.mesh_text()}", flush=True)
         run = run_scene(scene, args.store, log=lambda m: print(m, flush=True))
         print_records(run.records)
         write_outputs(run, os.path.join(args.out, scene.name))
@@ -196,11 +204,48 @@ def report(runs, seconds):
                              f"oscillates (grows) |")
         h = _hopf(r, "upper") + _hopf(r, "lower")
         lines += ["", "Hopf points (ours): " + (", ".join(f"Re {x['re']:.4f} ({x['branch']})" for x in h) or "none"), ""]
+    r = by.get(PLANE_SCENE)
+    if r is not None:
+        lines += plane_lines(r)
     lines += ["## Stages", ""]
     for run in runs:
         lines.append(f"- {run.scene.name}: " + ", ".join(f"{x['stage']} {x['action']} {x['seconds']:.1f} s"
                                                        for x in run.records))
     return "\n".join(lines) + "\n"
+
+
+def plane_lines(run):
+    """The report's Re-c_lambda section: the cusp beside the converged one, each neutral
+    curve's extent and Re minimum, the codimension-2 points, and the meshes."""
+    t = run.scene.tables
+    fold, neutral = run.results.get("foldcurve", {}), run.results.get("neutral", {})
+    lines = ["## The Re - c_lambda plane (p_e = 1.95)", "",
+             f"Figure: {run.scene.name}/plane.png. Fold curves on {t['foldcurve']['mesh']}, neutral "
+             f"curves on {t['neutral']['mesh']}"
+             + (f" ({neutral['resolution']['note']})" if neutral.get("resolution", {}).get("note") else "")
+             + ". Published (REFERENCE.md): a tongue of three steady states closing at a cusp; a "
+               "non-monotonic lower-branch neutral curve (restabilising at large Re for large c_lambda).", ""]
+    cusps = [sp for sp in fold.get("special_points", []) if sp["kind"] == "cusp"]
+    for sp in cusps:
+        lines.append(f"Cusp (ours): c_lambda {sp['c_lambda']:.2f}, Re {sp['re']:.4f}; converged "
+                     f"(REFERENCE.md): c_lambda {CUSP_CONVERGED[0]}, Re {CUSP_CONVERGED[1]}.")
+    hopf = neutral.get("hopf", [])
+    starts = ", ".join(f"c_lambda {h['c_lambda']:g}, Re {h['re']:.4f} (omega {h['omega']:.4f})" for h in hopf)
+    lines += ["", f"Neutral curves from the Hopf points {starts or 'none'}.", "",
+              "| curve | points | c_lambda range | Re range | Re minimum (at c_lambda) | ends |", "|---|---|---|---|---|---|"]
+    for i, c in enumerate(neutral.get("curves", [])):
+        pts = c["points"]
+        if not pts:
+            continue
+        re_, cl = [p["re"] for p in pts], [p["c_lambda"] for p in pts]
+        k = min(range(len(pts)), key=lambda j: re_[j])
+        lines.append(f"| {i} | {len(pts)} | {min(cl):.4g} - {max(cl):.4g} | {min(re_):.4f} - {max(re_):.4f} | "
+                     f"{re_[k]:.4f} ({cl[k]:.4g}) | {c.get('stop_reason') or '-'} |")
+    codim2 = [sp for sp in neutral.get("special_points", [])
+              if sp["kind"] in ("bt", "zero_hopf", "double_hopf", "neutral_saddle") and sp.get("re") is not None]
+    lines += ["", "Codimension-2 points on the neutral curves: " + (", ".join(
+        f"{sp['kind']} (Re {sp['re']:.4f}, c_lambda {sp['c_lambda']:.4f})" for sp in codim2) or "none"), ""]
+    return lines
 
 
 # ---- the human view of a run's results
@@ -225,7 +270,7 @@ def _table(title, rows, keys):
 
 def tables_text(run):
     """Markdown tables of a scene run's results (the human view; JSON has everything)."""
-    r, out = run.results, [f"## scene {run.scene.name} (mesh {run.scene.mesh})\n\n"]
+    r, out = run.results, [f"## scene {run.scene.name} (mesh {run.scene.mesh_text()})\n\n"]
     if "steady" in r:
         rows = [{"re": s["re"], "branch": s["branch"], **s["observables"], **{k: s["energy"][k] for k in ("P", "F", "D", "imbalance")}}
                 for s in r["steady"]["states"]]

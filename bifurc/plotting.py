@@ -151,10 +151,50 @@ def _monotone_pieces(c, re):
     return [(c[a:b + 1], re[a:b + 1]) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
 
 
+def _bounding_curves(s):
+    """Point lists of the neutral curves through a Hopf point where the traced branch is
+    stable before it and loses stability (bifurc.curves.hopf_rows): the branch is stable
+    on their lower-Re side and oscillatory-unstable on the other, near the curve."""
+    out = []
+    for h in s.get("hopf", []):
+        if h.get("stability") != "lost" or h.get("unstable_before") != 0:
+            continue
+        own = [c["points"] for c in s["curves"] if c["kind"] == "hopf" and c["points"]
+               and abs(c["points"][0]["re"] - h["re"]) < 1e-6 * h["re"]
+               and abs(c["points"][0]["c_lambda"] - h["c_lambda"]) < 1e-9 * h["c_lambda"]]
+        if own:
+            out.append(own)
+    return out
+
+
+def _shade_unstable(ax, summaries):
+    """Hatch the region right of each bounding neutral curve (its leftmost Re at each c_lambda)."""
+    lo_x, hi_x = ax.get_xlim()
+    done = False
+    for s in summaries:
+        for own in _bounding_curves(s):
+            pieces = [pc for pts in own for pc in _monotone_pieces(np.array([q["c_lambda"] for q in pts]),
+                                                                 np.array([q["re"] for q in pts]))]
+            if not pieces:
+                continue
+            grid = np.linspace(min(p[0].min() for p in pieces), max(p[0].max() for p in pieces), 400)
+            left = np.full(grid.size, np.inf)
+            for pc, pre in pieces:
+                order = np.argsort(pc)
+                inside = (grid >= pc.min()) & (grid <= pc.max())
+                left[inside] = np.minimum(left[inside], np.interp(grid[inside], pc[order], pre[order]))
+            ok = np.isfinite(left)
+            ax.fill_betweenx(grid[ok], left[ok], hi_x, facecolor="none", edgecolor="C3", alpha=0.35,
+                             hatch="//", lw=0, label=None if done else "lower branch oscillatory-unstable")
+            done = True
+    ax.set_xlim(lo_x, hi_x)
+
+
 def plot_curves(summary, path, title=None):
     """The Re-c_lambda plane of a curves file (bifurc foldcurve / neutral JSON, or a list of
     them): fold curves with the region of three steady states (between two fold curves)
-    shaded, neutral curves, codimension-2 points marked. c_lambda on a log axis when it
+    shaded, neutral curves with the side where the branch is unstable hatched (curves
+    through a Hopf point where a stable branch loses stability), codimension-2 points marked. c_lambda on a log axis when it
     spans more than a decade."""
     summaries = summary if isinstance(summary, list) else [summary]
     fig, ax = plt.subplots(figsize=(7, 5))
@@ -192,6 +232,7 @@ def plot_curves(summary, path, title=None):
         where = count >= 2
         ax.fill_betweenx(grid, np.where(where, left, np.nan), np.where(where, right, np.nan),
                          where=where, color="C0", alpha=0.25, lw=0, label="three steady states")
+    _shade_unstable(ax, summaries)
     if c_all and max(c_all) > 10 * max(min(c_all), 1e-300):
         ax.set_yscale("log")
     ax.set_xlabel("Re")

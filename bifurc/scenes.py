@@ -6,11 +6,13 @@ A scene (all quantities dimensionless, MODEL.md):
 
     [scene]
     name = "c1600"                 # default: the file's stem
-    mesh = "coarse"                # coarse (default), medium or fine; --mesh overrides it
+    mesh = "coarse"                # coarse (default), medium, fine or dynamic; --mesh overrides it
     results = ["branch", "folds", "stability", "energy", "figures"]
     [parameters]                   # c_lambda (> 0; 1600), p_e (finite; 1.95), T (finite; 0)
     [model]                        # law, outlet, wall_mass, wall_damping, convection, beam
     [branch]                       # options of each result: see SCHEMA (key, kind, default)
+    [neutral]                      # foldcurve, neutral, cycle and orbit may name a mesh of
+    mesh = "dynamic"               # their own (default: [scene] mesh); --mesh overrides all
 
 The results need stages (bifurc.stages): folds, stability, hopf and energy need the branch
 (stability and hopf: with eigenvalues at every point), figures the stages they draw.  Each
@@ -77,6 +79,12 @@ def _pair(allowed, test, default):
     return Opt("numbers", default, allowed, test)
 
 
+# the mesh of an independent stage: its own level where it needs another resolution than the
+# scene's (converged fold curves on coarse, the resolved neutral curve on dynamic)
+STAGE_MESH = Opt("string", "", "one of " + ", ".join(LEVELS) + " (default: [scene] mesh)", None, ("",) + LEVELS)
+STAGE_MESH_TABLES = ("foldcurve", "neutral", "cycle", "orbit")
+
+
 SCHEMA = {
     "scene": {"name": Opt("string", None, "a name"), "description": Opt("string", "", "text"),
               "mesh": _choice(LEVELS, "coarse"),
@@ -99,12 +107,12 @@ SCHEMA = {
     "energy": {"points": Opt("list", None, "a list of [Re > 0, branch] pairs (branch: upper, "
                              "intermediate or lower)", lambda v: all(isinstance(p, list) and len(p) == 2
                              and isinstance(p[0], (int, float)) and p[0] > 0 and p[1] in BRANCHES for p in v))},
-    "foldcurve": {"c_lambda_start": _num("> 0 (0: [parameters] c_lambda)", NONNEG, 0.0),
+    "foldcurve": {"mesh": STAGE_MESH, "c_lambda_start": _num("> 0 (0: [parameters] c_lambda)", NONNEG, 0.0),
                   "c_lambda_stop": _num("> 0", POS), "re_start": _num("> 0", POS, 195.0),
                   "re_stop": _num("> 0", POS, 215.0), "ds": _num("> 0", POS, 20.0),
                   "max_steps": Opt("integer", 400, ">= 1", lambda v: v >= 1),
                   "stop_at_cusp": Opt("bool", False, "true or false")},
-    "neutral": {"c_lambda": _num("> 0 (0: [parameters] c_lambda)", NONNEG, 0.0),
+    "neutral": {"mesh": STAGE_MESH, "c_lambda": _num("> 0 (0: [parameters] c_lambda)", NONNEG, 0.0),
                 "re_start": _num("> 0", POS), "re_stop": _num("> 0", POS),
                 "branch": _choice(("lower", "upper"), "lower"),
                 "c_lambda_range": _pair("[lo, hi] with 0 < lo < hi", lambda v: len(v) == 2 and 0 < v[0] < v[1], [10.0, 4000.0]),
@@ -113,12 +121,14 @@ SCHEMA = {
                 "nev": Opt("integer", 6, "in [1, 200]", lambda v: 1 <= v <= 200),
                 "band": _pair("[omega_max >= 0, targets in [1, 50]]",
                               lambda v: len(v) == 2 and v[0] >= 0 and v[1] == int(v[1]) and 1 <= v[1] <= 50, [1.5, 3]),
-                "backend": _choice(("slepc", "arpack"), "arpack")},
-    "cycle": {"re": _num("> 0", POS), "branch": _choice(("upper", "lower"), "upper"),
+                "backend": _choice(("slepc", "arpack"), "arpack"),
+                "zero_hopf": Opt("bool", False, "true or false (true: locate zero-Hopf points on the "
+                                 "curves, 1 real + 1 complex LU more per point)")},
+    "cycle": {"mesh": STAGE_MESH, "re": _num("> 0", POS), "branch": _choice(("upper", "lower"), "upper"),
               "start": _choice(("perturb", "hopf"), "perturb"), "dt": _num("> 0", POS, 0.01),
               "periods": Opt("integer", 0, ">= 1 (0: none; give periods or t_end)", lambda v: v >= 0),
               "t_end": _num("> 0 (0: none)", NONNEG, 0.0), "amplitude": _num("> 0", POS, 1e-3)},
-    "orbit": {"re": _num("> 0", POS), "branch": _choice(BRANCHES, "lower"),
+    "orbit": {"mesh": STAGE_MESH, "re": _num("> 0", POS), "branch": _choice(BRANCHES, "lower"),
               "steps": Opt("integer", 100, ">= 10", lambda v: v >= 10),
               "amplitude": _num("> 0", POS, 0.05), "omega": _num("> 0 (0: the leading pair)", NONNEG, 0.0),
               "from_hopf": Opt("bool", False, "true or false"), "tol": _num("> 0", POS, 1e-8),
@@ -189,6 +199,12 @@ class Scene:
     def mesh(self):
         return self.tables["scene"]["mesh"]
 
+    def mesh_text(self):
+        """The scene's mesh, and each wanted stage's own where it differs: "coarse (neutral: dynamic)"."""
+        own = [f"{t}: {self.tables[t]['mesh']}" for t in STAGE_MESH_TABLES
+               if t in self.results and self.tables[t]["mesh"] != self.mesh]
+        return self.mesh + (f" ({', '.join(own)})" if own else "")
+
 
 def parse_scene(data: dict, source="<scene>", mesh=None) -> Scene:
     """Validate a scene (the dict of a TOML file): unknown tables and keys, kinds, ranges,
@@ -210,6 +226,9 @@ def parse_scene(data: dict, source="<scene>", mesh=None) -> Scene:
         given[table] = sorted(raw)
     if mesh is not None:
         tables["scene"]["mesh"] = _check_value(f"--mesh", SCHEMA["scene"]["mesh"], mesh)
+    for table in STAGE_MESH_TABLES:       # "" (or --mesh): the scene's mesh
+        if mesh is not None or not tables[table]["mesh"]:
+            tables[table]["mesh"] = tables["scene"]["mesh"]
     results = tables["scene"]["results"]
     if not results:
         raise SceneError(f"{prefix}[scene] results is required: a list of {', '.join(RESULTS)}")

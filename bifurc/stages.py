@@ -97,10 +97,11 @@ def stage_graph(scene):
 
 
 class StageContext:
-    """What stages share: the scene, its parameters, one Channel (built on first use)."""
+    """What stages share: the scene, its parameters, one Channel per mesh level (built on
+    first use)."""
 
     def __init__(self, scene, log=print):
-        self.scene, self.log, self._channel = scene, log, None
+        self.scene, self.log, self._channels = scene, log, {}
 
     def par(self, re=200.0, **changes):
         p, m = self.scene.tables["parameters"], self.scene.tables["model"]
@@ -109,10 +110,11 @@ class StageContext:
         kw.update(changes)
         return make_parameters(**kw)
 
-    def channel(self):
-        """bifurc.channel.Channel on the scene's mesh; the effect switches convection and beam
-        are passed only when they differ from the defaults (True, "elastic")."""
-        if self._channel is None:
+    def channel(self, level=None):
+        """bifurc.channel.Channel on `level` (default: the scene's mesh); the effect switches
+        convection and beam are passed only when they differ from the defaults (True, "elastic")."""
+        level = level or self.scene.mesh
+        if level not in self._channels:
             from .channel import Channel
             m = self.scene.tables["model"]
             kw = {"wall_inertia": m["wall_mass"] > 0}
@@ -120,8 +122,8 @@ class StageContext:
                 kw["convection"] = False
             if m["beam"] != "elastic":
                 kw["beam"] = m["beam"]
-            self._channel = Channel(self.scene.mesh, **kw)
-        return self._channel
+            self._channels[level] = Channel(level, **kw)
+        return self._channels[level]
 
 
 def _branch_file(upstream):
@@ -203,13 +205,14 @@ def compute_stability(ctx, st, up):
             "band": b["statistics"].get("eigen_band"), "resolution": _note(ctx, "eigenvalues")}
 
 
-def _note(ctx, what):
+def _note(ctx, what, level=None):
     """The mesh level's resolution note (bifurc.resolution), logged once per stage."""
     from .resolution import resolution_note
-    text = resolution_note(ctx.scene.mesh, what)
+    level = level or ctx.scene.mesh
+    text = resolution_note(level, what)
     if text:
         ctx.log(text)
-    return {"level": ctx.scene.mesh, "note": text}
+    return {"level": level, "note": text}
 
 
 def compute_hopf(ctx, st, up):
@@ -271,7 +274,7 @@ def compute_foldcurve(ctx, st, up):
     from .curves import fold_curve_of_channel
     i = st.inputs
     c0 = i["c_lambda_start"] or ctx.scene.tables["parameters"]["c_lambda"]
-    r = fold_curve_of_channel(ctx.channel(), ctx.par(i["re_start"], c_lambda=c0), c0, i["c_lambda_stop"],
+    r = fold_curve_of_channel(ctx.channel(i["mesh"]), ctx.par(i["re_start"], c_lambda=c0), c0, i["c_lambda_stop"],
                               re_start=i["re_start"], re_stop=i["re_stop"], ds=i["ds"],
                               max_steps=i["max_steps"], checkpoint=str(st.folder / "foldcurve"),
                               stop_at_cusp=i["stop_at_cusp"], log=ctx.log, callback=_curve_progress(ctx, "fold"))
@@ -283,16 +286,19 @@ def compute_neutral(ctx, st, up):
     from .curves import neutral_curves
     i = st.inputs
     c0 = i["c_lambda"] or ctx.scene.tables["parameters"]["c_lambda"]
-    r = neutral_curves(ctx.channel(), ctx.par(i["re_start"], c_lambda=c0), c0, i["re_start"], i["re_stop"],
+    ch = ctx.channel(i["mesh"])
+    r = neutral_curves(ch, ctx.par(i["re_start"], c_lambda=c0), c0, i["re_start"], i["re_stop"],
                        label=i["branch"], c_lambda_range=tuple(i["c_lambda_range"]), re_max=i["re_max"],
                        ds=i["ds"], max_steps=i["max_steps"], log=ctx.log, checkpoint=str(st.folder / "neutral"),
                        stability={"nev": i["nev"], "band": (float(i["band"][0]), int(i["band"][1])),
-                                  "backend": i["backend"]}, callback=_curve_progress(ctx, "hopf"))
-    resolution = _note(ctx, "neutral curves")
+                                  "backend": i["backend"]}, callback=_curve_progress(ctx, "hopf"),
+                       zero_hopf={"nev": 4, "backend": i["backend"]} if i["zero_hopf"] else None)
+    resolution = _note(ctx, "neutral curves", i["mesh"])
     if i.get("check_resolution"):
         from .resolution import check_curve_points
-        resolution["check"] = check_curve_points(ctx.channel(), ctx.par(i["re_start"], c_lambda=c0), r["curves"])
-    return _curve_summary(r, "hopf", {"hopf": [{"re": a, "omega": w, "c_lambda": c0} for a, w in r["hopf"]],
+        resolution["check"] = check_curve_points(ch, ctx.par(i["re_start"], c_lambda=c0), r["curves"])
+    from .curves import hopf_rows
+    return _curve_summary(r, "hopf", {"hopf": hopf_rows(r, c0),
                                       "resolution": resolution})
 
 
@@ -307,7 +313,7 @@ def compute_cycle(ctx, st, up):
     from .cycles import run_cycle
     i, path = st.inputs, st.folder / "cycle.npz"
     resume = str(path) if path.exists() and os.path.exists(f"{path}.meta.json") else None
-    summary, _ = run_cycle(ctx.channel(), ctx.par(i["re"]), branch=i["branch"], start=i["start"], dt=i["dt"],
+    summary, _ = run_cycle(ctx.channel(i["mesh"]), ctx.par(i["re"]), branch=i["branch"], start=i["start"], dt=i["dt"],
                            periods=i["periods"] or None, t_end=i["t_end"] or None, out=str(path),
                            resume=resume, log=ctx.log, amplitude=i["amplitude"],
                            on_period=lambda k, c, t: ctx.log(f"  period {k}: T = {c['period']:.5f}, "
@@ -322,7 +328,8 @@ def compute_orbit(ctx, st, up):
     from .problem import ChannelProblem
     from .reach import steady_at
     from .stability import spectrum
-    i, ch = st.inputs, ctx.channel()
+    i = st.inputs
+    ch = ctx.channel(i["mesh"])
     par = ctx.par(i["re"])
     U, label, _ = steady_at(ch, par, i["branch"], log=ctx.log)
     band = (float(i["band"][0]), int(i["band"][1]))
@@ -348,7 +355,7 @@ def compute_orbit(ctx, st, up):
             "eigenvalue": [float(lam.real), float(lam.imag)], "steps": i["steps"], "orbits": [row]}
     save_orbits(str(st.folder / "orbit.npz"), ch, [row], [series], [orbit.trajectory.states[0]],
                 [ChannelDAE(ch, parp).wall(steady)], meta)
-    resolution = _note(ctx, "orbits and their Hopf points")
+    resolution = _note(ctx, "orbits and their Hopf points", i["mesh"])
     if i.get("check_resolution"):
         from .resolution import check_leading_hopf
         resolution["check"] = check_leading_hopf(ch, par, U, lam.imag, ctx.log)
@@ -372,7 +379,9 @@ def compute_figures(ctx, st, up):
         elif fig == "stability":
             stability_figure(up["stability"][0], path, _title(ctx))
         elif fig == "plane":
-            plotting.plot_curves([up[k][0] for k in ("foldcurve", "neutral") if k in up], path)
+            kinds = [k for k in ("foldcurve", "neutral") if k in up]
+            plotting.plot_curves([up[k][0] for k in kinds], path, title="Re-c_lambda plane: " + ", ".join(
+                f"{k} on {ctx.scene.tables[k]['mesh']}" for k in kinds))
         elif fig == "cycle":
             plotting.plot_cycle(os.path.join(up["cycle"][1], "cycle.npz"), path)
         elif fig == "orbit":

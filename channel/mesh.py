@@ -132,7 +132,10 @@ def channel_mesh(level="coarse", Lu=5.0, L=5.0, Ld=30.0, scale=1.0, counts=None)
     refinement family for convergence studies, named e.g. "coarse*2".  counts = (columns in
     A, B, C, rows) overrides the level's counts (for studies of one direction)."""
     if counts is not None:
-        level = "custom" + "x".join(map(str, counts))
+        # counts that are a named level's on its geometry are that level (the dynamic
+        # family's x1.5 rung is `dynamic`, and gets its validity record)
+        named = [k for k, v in LEVELS.items() if v == tuple(counts)] if (Lu, L, Ld) == (5.0, 5.0, 30.0) else []
+        level = named[0] if named else "custom" + "x".join(map(str, counts))
     counts = counts or LEVELS[check_level(level)]
     if scale != 1.0:
         counts = tuple(max(2, 2 * int(round(c * scale / 2))) for c in counts)

@@ -70,6 +70,14 @@ def test_mesh_h_is_one_over_r_where_the_counts_scale_exactly():
     assert 1 / 1.5 < mesh_h(1.5) < 1 / 1.45
 
 
+def test_dynamic_family_scales_section_c_and_the_rows_only():
+    from bifurc.accuracy import dynamic_counts
+    from channel.mesh import LEVELS
+    assert dynamic_counts(1.0) == LEVELS["fine"] and dynamic_counts(1.5) == LEVELS["dynamic"]
+    # benchmarks/dynamic_resolution.py's x1.25 and x2 rungs
+    assert dynamic_counts(1.25) == (40, 140, 256, 60) and dynamic_counts(2.0) == (40, 140, 408, 96)
+
+
 def test_pareto_front_keeps_only_undominated_rungs():
     cost = [10.0, 1.0, 5.0, 20.0, 30.0]
     error = [1e-3, 1e-2, 2e-2, 1e-4, 2e-4]
@@ -83,6 +91,8 @@ def test_pareto_front_keeps_only_undominated_rungs():
     (["--steps", "40,20"], "steps must be"),
     (["--steps", "5"], "steps must be"),
     (["--quantity", "fold"], "quantity must be"),
+    (["--hopf-rungs", "1.5,1.25"], "hopf_rungs must be"),
+    (["--hopf-rungs", "3"], "hopf_rungs must be"),
     (["--amplitude", "0"], "amplitude must be > 0"),
     (["--plot", "f.txt"], "plot must be"),
 ])
@@ -140,7 +150,20 @@ def test_hopf_rung_agrees_with_the_crossing_locator():
     # regula falsi of bifurc.crossings (benchmarks/hopf_convergence.json, coarse: Re
     # 429.8325967, omega 0.9144483990, |Re mu| <= 1e-8 there); measured 429.8326009, 0.9144484035
     from bifurc.accuracy import hopf_rung
-    row, hopf = hopf_rung(1.0, 428.0, 0.92)
+    row, hopf = hopf_rung(1.0, 428.0, 0.92, family="coarse")
     assert "lost" not in hopf
     assert abs(hopf["re"] - 429.8325967) < 2e-5 and abs(hopf["omega"] - 0.9144483990) < 1e-7
     assert row["dofs"] == 13225 and row["factorizations"] > 0
+
+
+@pytest.mark.slow
+def test_dynamic_family_first_rung_is_fines_traced_hopf_point():
+    # the Hopf ladder's first rung (fine, 165 901 dofs) by Newton on the Hopf system from a
+    # guess 0.5 below, against the point located on fine by a stability trace and the
+    # regula falsi of bifurc.crossings (README: Re 484.752930, omega 3.173373; the direct
+    # Newton of benchmarks/dynamic_resolution.py gave 484.752854, 3.173373); about 5 min
+    from bifurc.accuracy import hopf_rung
+    row, hopf = hopf_rung(1.0, 484.25, 3.17)
+    assert "lost" not in hopf, hopf
+    assert row["mesh"] == "fine" and row["dofs"] == 165901 and row["h"] == 1.0
+    assert abs(hopf["re"] - 484.752930) < 2e-4 and abs(hopf["omega"] - 3.173373) < 2e-6

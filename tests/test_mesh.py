@@ -33,3 +33,7 @@ def test_scaled_family_and_custom_counts():
     assert m.n_triangles == 4 * channel_mesh("coarse").n_triangles
     c = channel_mesh(counts=(4, 10, 12, 6))
     assert c.n_triangles == 2 * 26 * 6 and c.n_beam_elements == 10
+    assert c.level == "custom4x10x12x6"
+    # a named level's counts on its geometry are that level; on another Ld they are not
+    assert channel_mesh(counts=(40, 140, 306, 72)).level == "dynamic"
+    assert channel_mesh(counts=(8, 30, 54, 16), Ld=40.0).level == "custom8x30x54x16"

@@ -13,7 +13,8 @@ from bifurc.cli import main
 from bifurc.params import RunFailed, RunInterrupted
 from bifurc.scenes import SceneError, code_version, load_scene, parse_scene, plan, run_scene
 
-SHIPPED = sorted((Path(__file__).parent.parent / "scenes").glob("*.toml"))
+SCENES = Path(__file__).parent.parent / "scenes"
+SHIPPED = sorted(SCENES.glob("*.toml"))
 
 # a tiny coarse scene: a steady state and a short branch (c_lambda 1600, Re 195 -> 200,
 # upper branch, no limit point inside), its folds table and figures
@@ -267,10 +268,56 @@ def test_shipped_scenes_parse_and_plan(path, tmp_path):
     assert names and names[-1] == "figures"
 
 
+# The coarse machinery tests of the scenes whose dynamics stand on the resolved level: the
+# same stages on coarse, in the window of the coarse Hopf mode (Re 429.83, omega 0.914: an
+# under-resolution mode, a COARSE-MESH PROPERTY, bifurc.resolution).
+COARSE_WINDOWS = {
+    "c100_hopf_cycle": {"branch": {"re_start": 420.0, "re_stop": 440.0, "ds": 1.0},
+                        "stability": {"band": [1.5, 3]},
+                        "cycle": {"re": 432.0, "dt": 0.05, "t_end": 35.0}},
+    "overview": {"neutral": {"re_start": 420.0, "re_stop": 440.0, "c_lambda_range": [80.0, 130.0],
+                             "re_max": 1000.0, "band": [1.5, 3], "backend": "arpack", "zero_hopf": False}},
+}
+
+
+def shipped_on_coarse(path):
+    """The shipped scene on coarse, in its coarse machinery window where it has one."""
+    with open(path, "rb") as f:
+        data = tomllib.load(f)
+    for table, keys in COARSE_WINDOWS.get(path.stem, {}).items():
+        data.setdefault(table, {}).update(keys)
+    return parse_scene(data, str(path), mesh="coarse")
+
+
+def test_the_shipped_dynamics_stand_on_the_resolved_level():
+    """c100 and the overview's neutral curve run on `dynamic` (issue 24); --mesh coarse moves
+    every stage, stage meshes included."""
+    from bifurc.resolution import RESOLVED_LEVELS
+    c100 = load_scene(SCENES / "c100_hopf_cycle.toml")
+    assert c100.mesh in RESOLVED_LEVELS and c100.tables["cycle"]["mesh"] == c100.mesh
+    overview = load_scene(SCENES / "overview.toml")
+    assert overview.tables["neutral"]["mesh"] in RESOLVED_LEVELS and overview.tables["foldcurve"]["mesh"] == "coarse"
+    assert overview.mesh_text() == "coarse (neutral: dynamic)"
+    assert load_scene(SCENES / "overview.toml", mesh="coarse").tables["neutral"]["mesh"] == "coarse"
+
+
+def test_a_stage_mesh_changes_only_that_stages_key(tmp_path):
+    data = {"scene": {"name": "two", "mesh": "coarse", "results": ["foldcurve", "neutral", "figures"]},
+            "parameters": {"c_lambda": 100.0}, "foldcurve": {"c_lambda_stop": 200.0},
+            "neutral": {"re_start": 420.0, "re_stop": 440.0}}
+    a = {st.name: st for st in plan(parse_scene(data, "two.toml"), tmp_path)}
+    data["neutral"]["mesh"] = "dynamic"
+    b = {st.name: st for st in plan(parse_scene(data, "two.toml"), tmp_path)}
+    assert a["neutral"].inputs["mesh"] == "coarse" and b["neutral"].inputs["mesh"] == "dynamic"
+    assert a["foldcurve"].key == b["foldcurve"].key and a["neutral"].key != b["neutral"].key
+    with pytest.raises(SceneError, match=r"\[neutral\] mesh: must be one of coarse, medium, fine, dynamic"):
+        parse_scene({**data, "neutral": {**data["neutral"], "mesh": "huge"}}, "two.toml")
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
 def test_shipped_scene_runs_on_coarse_and_then_reuses(path, tmp_path):
-    scene = load_scene(path, mesh="coarse")
+    scene = shipped_on_coarse(path)
     run1 = run_scene(scene, tmp_path, log=_quiet)
     assert all(r["action"] == "ran" for r in run1.records)
     run2 = run_scene(scene, tmp_path, log=_quiet)
@@ -278,7 +325,7 @@ def test_shipped_scene_runs_on_coarse_and_then_reuses(path, tmp_path):
     if scene.name == "c1600_diagram":            # REFERENCE.md: our converged folds 202.323 / 201.854
         folds = sorted(f["re"] for f in run1.results["folds"]["folds"])
         assert folds == [pytest.approx(201.854, abs=0.01), pytest.approx(202.323, abs=0.01)]
-    if scene.name == "c100_hopf_cycle":          # the coarse Hopf point of REFERENCE.md / the brief
+    if scene.name == "c100_hopf_cycle":          # the coarse Hopf point (a coarse-mesh property)
         h = run1.results["hopf"]["hopf"][0]
         assert h["re"] == pytest.approx(429.832601, abs=1e-3) and h["omega"] == pytest.approx(0.914448, abs=1e-4)
         # the time integration from the eigenvector grows at the Hopf period 2 pi / omega
@@ -332,6 +379,26 @@ def test_paper_writes_figures_tables_and_report(tmp_path, capsys):
     out = tmp_path / "paper"
     assert main(["paper", "--mesh", "coarse", "--store", str(tmp_path / "store"), "--out", str(out)]) == 0
     report = (out / "report.md").read_text()
+    assert "## The Re - c_lambda plane" in report and (out / "overview" / "plane.png").exists()
     assert "| upper limit point Re | 202.32" in report and "| lower limit point Re | 201.85" in report
     for name in ("c1600_diagram", "c500_diagram"):
         assert {"diagram.png", "stability.png", "tables.md", "energy.json"} <= {p.name for p in (out / name).iterdir()}
+
+
+def test_the_reports_plane_section_names_meshes_cusp_curves_and_codim2_points():
+    from types import SimpleNamespace
+    from bifurc.paper import plane_lines
+    scene = load_scene(SCENES / "overview.toml")
+    results = {"foldcurve": {"special_points": [{"kind": "cusp", "re": 201.5255, "c_lambda": 3222.57}]},
+               "neutral": {"hopf": [{"re": 484.2237, "omega": 3.1738, "c_lambda": 100.0}],
+                           "curves": [{"points": [{"re": 484.2, "c_lambda": 100.0}, {"re": 483.0, "c_lambda": 120.0},
+                                                  {"re": 490.0, "c_lambda": 300.0}], "stop_reason": "p_max"}],
+                           "special_points": [{"kind": "double_hopf", "re": 486.1, "c_lambda": 150.0},
+                                              {"kind": "fold", "re": 1.0, "c_lambda": 1.0}],
+                           "resolution": {"note": None}}}
+    text = "\n".join(plane_lines(SimpleNamespace(scene=scene, results=results)))
+    assert "Fold curves on coarse, neutral curves on dynamic." in text
+    assert "Cusp (ours): c_lambda 3222.57, Re 201.5255; converged (REFERENCE.md): c_lambda 3221.97" in text
+    assert "c_lambda 100, Re 484.2237 (omega 3.1738)" in text
+    assert "| 0 | 3 | 100 - 300 | 483.0000 - 490.0000 | 483.0000 (120) | p_max |" in text
+    assert "double_hopf (Re 486.1000, c_lambda 150.0000)" in text and "fold (" not in text
