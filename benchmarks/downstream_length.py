@@ -11,7 +11,9 @@ the estimate.  Every state starts from the coarse lower branch of the same geome
 to the level (channel.transfer).  A measurement; nothing is tuned.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/downstream_length.py LEVEL CONFIG [CONFIG ...]
-        CONFIG: 30, 40, 50 (parallel outlet) or 30tf (traction-free)
+        CONFIG: 30, 40, 50 (parallel outlet) or 30tf (traction-free), optionally @RE: scan
+        there instead of at RE_SCAN (40@600: where benchmarks/downstream_scan.py put the
+        Ld = 40 pairs next to the axis)
 Rows go to benchmarks/downstream_length.json (those of the configs run are replaced).
 """
 import json
@@ -39,7 +41,10 @@ OUT = os.path.join(ROOT, "benchmarks", "downstream_length.json")
 
 
 def config(name):
-    return (float(name.rstrip("tf")), "traction-free" if name.endswith("tf") else "parallel")
+    """(Ld, outlet, scan Re) of a CONFIG."""
+    name, _, at = name.partition("@")
+    return (float(name.rstrip("tf")), "traction-free" if name.endswith("tf") else "parallel",
+            float(at) if at else RE_SCAN)
 
 
 def lower_state(level, Ld, outlet, re):
@@ -51,10 +56,10 @@ def lower_state(level, Ld, outlet, re):
 
 
 def run(level, name):
-    Ld, outlet = config(name)
+    Ld, outlet, re_scan = config(name)
     t0 = time.perf_counter()
-    ch, par, U = lower_state(level, Ld, outlet, RE_SCAN)
-    re_scan, scans = RE_SCAN, []
+    ch, par, U = lower_state(level, Ld, outlet, re_scan)
+    scans = []
     for _ in range(3):              # rescan near the first onset when it lies far from the scan
         p = par.replace(re=re_scan)
         sp = spectrum(ChannelProblem(ch, p), U, re_scan, band=BAND, strategy="block_strip")

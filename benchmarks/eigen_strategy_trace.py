@@ -36,6 +36,8 @@ def trace(level, c_lambda, re0, re1, band, ds, strategy):
             "re": [float(x) for x in b.params],
             "unstable": [int(x) for x in b.observables["unstable_count"]], "hopf": hopf,
             "not_located": sum(1 for sp in b.special_points if sp.name == "crossing_not_located"),
+            "not_located_events": [{k: sp.data.get(k) for k in ("bracket", "mu_a", "mu_b", "reason")}
+                                   for sp in b.special_points if sp.name == "crossing_not_located"],
             "seconds": time.perf_counter() - t0,
             "factorizations": linear.FACTOR_STATS["factorizations"] - f0}
 

@@ -3,7 +3,9 @@
 A branch trace with stability computes the spectrum at every accepted point.  After each
 step `CrossingMonitor` matches the eigenvalues of the two end points (each one to its
 nearest neighbour at the other end, both ways) and takes every matched pair whose real
-parts have opposite signs as a crossing: so a change of the unstable count by any number,
+parts have opposite signs as a crossing (unless the crossings then add up to more than the
+change of the unstable count and the pair breaks a mutual-nearest pair, see
+matched_crossings): so a change of the unstable count by any number,
 or two eigenvalues crossing in opposite directions within one step, is never missed, and
 nothing depends on following one particular eigenvalue from step to step.
 
@@ -113,21 +115,36 @@ def matched_crossings(sp_a, sp_b):
     mu_b, _ = _upper_half(sp_b)
     if not len(mu_a) or not len(mu_b):
         return []
-    pairs = set()
-    for i, m in enumerate(mu_a):
-        pairs.add((i, int(np.argmin(np.abs(mu_b - m)))))
-    for j, m in enumerate(mu_b):
-        pairs.add((int(np.argmin(np.abs(mu_a - m))), j))
+    near_b = [int(np.argmin(np.abs(mu_b - m))) for m in mu_a]
+    near_a = [int(np.argmin(np.abs(mu_a - m))) for m in mu_b]
+    pairs = {(i, near_b[i]) for i in range(len(mu_a))} | {(near_a[j], j) for j in range(len(mu_b))}
     # each eigenvalue crosses once: nearest pairs first, no end used twice
     crossing = sorted((abs(mu_b[j] - mu_a[i]), i, j) for i, j in pairs
                       if mu_a[i].real * mu_b[j].real < 0)
     used_a, used_b, out = set(), set(), []
-    for _, i, j in crossing:
+    for d, i, j in crossing:
         if i not in used_a and j not in used_b:
             used_a.add(i)
             used_b.add(j)
-            out.append((mu_a[i], mu_b[j]))
-    return out
+            out.append((d, i, j))
+    # The unstable counts of the two ends are what the crossings must add up to.  Where they
+    # add up to more, a crossing that takes one end of a mutual-nearest pair from its partner
+    # is not one: an eigenvalue whose continuation is missing at the other end (it left the
+    # band) took another one's (medium, c_lambda 100, Re 486 -> 500: -0.035 + 3.986i with
+    # +0.021 + 3.737i, whose partner +0.010 + 3.715i is unstable at both ends).  Such
+    # crossings are dropped, farthest first, only while the sum exceeds the count change.
+    # (Nearest neighbours alone would lose true crossings of a long step: test_crossing_matching.)
+    weight = lambda i, j: (1 if abs(mu_a[i].imag) <= REAL_TOL * (1 + abs(mu_a[i])) else 2) \
+        * (1 if mu_b[j].real > 0 else -1)                                    # noqa: E731
+    change = int(np.sum(sp_b.eigenvalues.real > 0)) - int(np.sum(sp_a.eigenvalues.real > 0))
+    total = sum(weight(i, j) for _, i, j in out)
+    mutual = {(i, near_b[i]) for i in range(len(mu_a)) if near_a[near_b[i]] == i}
+    for d, i, j in sorted(out, reverse=True):
+        taken = any((i2 == i) != (j2 == j) for i2, j2 in mutual if i2 == i or j2 == j)
+        if taken and abs(total - weight(i, j) - change) < abs(total - change):
+            out.remove((d, i, j))
+            total -= weight(i, j)
+    return [(mu_a[i], mu_b[j]) for _, i, j in sorted(out)]
 
 
 class CrossingMonitor:

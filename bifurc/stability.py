@@ -44,8 +44,17 @@ AXIS_STRIP = 0.05              # a band search covers |Re mu| <= AXIS_STRIP alon
 #     shift per 1.5 of omega; the eigenvalues in the strip |Re mu| <= AXIS_STRIP converged to
 #     tol, the others in the shifts' discs to 1e-6 once the sign of Re mu is certain (fine,
 #     1600/210: 6.7 LU against 16.0 for targets_wide in one run).  Explicit targets (the
-#     crossing locator's) keep Krylov-Schur.  Not yet the default: the medium c_lambda = 100
-#     trace comparison (issue 24) has not been run.
+#     crossing locator's) keep Krylov-Schur.  Along the medium c_lambda = 100 trace (Re
+#     400-500, band 4,5) and the coarse c_lambda = 1600 trace it gives the same unstable
+#     counts and Hopf points as targets_wide (benchmarks/eigen_strategy_trace.py).  Not yet
+#     the default, because its contract is narrower than the one the rest of bifurc assumes
+#     (measured by flipping the default and running tests/test_stability.py): it reports
+#     only the strip and its discs, so (1) the eigen_fold tracker loses the real eigenvalue
+#     nearest 0 when that is off the strip (a Bratu fold; a c_lambda = 1600 trace with band
+#     (0, 1) has points with no eigenvalue at all), (2) eigenvalues off the strip carry
+#     residuals up to 1e-6, not 1e-8 (the pinned coarse pairs at Re 195), and (3) a step
+#     that carries an eigenvalue from one side of the strip to the other outside the discs
+#     hides it (a Brusselator step, Re mu -0.29 -> +0.19).
 STRATEGIES = {"targets": {"ncv": None, "reuse": False},
               "targets_wide": {"ncv": "wide", "reuse": False},
               "targets_reuse": {"ncv": "wide", "reuse": True},
