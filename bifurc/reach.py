@@ -195,6 +195,7 @@ def _trace_to_target(problem, U, p0, target, direction, bounds, start_label, bra
 COARSE_PATH_DOFS = 100_000   # above this many unknowns the path runs on coarse (below)
 FOLD_MARGIN = 0.5            # ... unless the target lies this close (in Re) to a limit point
 WALL_AGREEMENT = 2e-3        # largest |y_min|, |y_max| difference of the moved state to coarse's
+                             # (checked where the target lies among the path's limit points)
 
 
 def _from_coarse(channel, par, branch, log, ds):
@@ -225,9 +226,15 @@ def _from_coarse(channel, par, branch, log, ds):
                 f"taken on {channel.level} itself")
         return None
     # the same branch: its wall agrees with coarse's to the statics' discretisation error
-    # (Newton from a state next to a limit point could land on the neighbouring branch)
+    # (Newton from a state next to a limit point could land on the neighbouring branch).
+    # Outside the range of the path's limit points the path meets the target Re once, so
+    # there is no neighbouring branch on it, and a finer mesh's wall may differ from coarse's
+    # by more than the statics' error (dynamic, c_lambda 100, Re 484: 0.0035 in y_min, where
+    # this check sent the path to dynamic itself: 52 Newton continuation steps, about an hour)
+    folds = info["folds"]
+    among_folds = bool(folds) and min(folds) - FOLD_MARGIN < par.re < max(folds) + FOLD_MARGIN
     a, b = coarse.observables(U), channel.observables(x)
-    if max(abs(a[k] - b[k]) for k in ("y_min", "y_max")) > WALL_AGREEMENT:
+    if among_folds and max(abs(a[k] - b[k]) for k in ("y_min", "y_max")) > WALL_AGREEMENT:
         if log:
             log(f"  the moved state's wall differs from coarse's by more than {WALL_AGREEMENT:g}: "
                 f"the path is taken on {channel.level} itself")

@@ -104,6 +104,11 @@ def test_large_meshes_take_the_path_on_coarse(monkeypatch, meshes):
     moved, label2, info2 = reach.steady_at(ch, par)
     assert "path_mesh" not in info and info2["path_mesh"] == "coarse" and label2 == label == "upper"
     assert np.max(np.abs(moved - direct)) < 1e-7
+    # no limit point on the path: the state at Re 180 is the only one on it, so the walls
+    # need not agree to the statics' error (a finer mesh's may differ by more)
+    monkeypatch.setattr(reach, "WALL_AGREEMENT", 1e-12)
+    _, _, info3 = reach.steady_at(ch, par)
+    assert info3["path_mesh"] == "coarse"
 
 
 @pytest.mark.slow
@@ -122,3 +127,7 @@ def test_the_path_on_coarse_past_and_next_to_limit_points(monkeypatch):
     # just past a limit point it passed (the lower fold, 201.8533) the path is the mesh's own
     _, label3, info3 = reach.steady_at(ch, par.replace(re=201.9), "lower")
     assert label3 == "lower" and "path_mesh" not in info3
+    # beyond both limit points the wall check does not apply (one state on the path there)
+    monkeypatch.setattr(reach, "WALL_AGREEMENT", 1e-12)
+    _, _, info4 = reach.steady_at(ch, par, "lower")
+    assert info4["path_mesh"] == "coarse"
