@@ -4,11 +4,11 @@
 stages of the scene (bifurc.scenes), run or reused, a table of each result, and a table of
 the stages (run or reused, key, wall time); the results are copied into --out.
 
-`bifurc paper [--out DIR] [--mesh L] [--store DIR] [--without-plane]`: the original work's
-main figures as far as our model gives them, i.e. the scenes scenes/c1600_diagram.toml and
-scenes/c500_diagram.toml (bifurcation diagrams with stability and energy tables) and
-scenes/overview.toml (the Re-c_lambda plane: fold curves on coarse, the resolved neutral
-curve on dynamic), run
+`bifurc paper [--out DIR] [--mesh L] [--store DIR] [--plane]`: the original work's main
+figures as far as our model gives them, i.e. the scenes scenes/c1600_diagram.toml and
+scenes/c500_diagram.toml (bifurcation diagrams with stability and energy tables) and, with
+--plane, scenes/overview.toml (the Re-c_lambda plane: fold curves on coarse, the resolved
+neutral curve on dynamic), run
 through bifurc.scenes (stored stages reused), their figures and tables copied into one
 folder with report.md: our values beside the published ones of REFERENCE.md.  All
 quantities dimensionless."""
@@ -23,7 +23,7 @@ from .scenes import DEFAULT_STORE
 
 SCENES_DIR = Path(__file__).resolve().parent.parent / "scenes"
 PAPER_SCENES = ("c1600_diagram", "c500_diagram", "overview")
-PLANE_SCENE = "overview"         # its neutral stage runs on `dynamic`: about an hour the first time
+PLANE_SCENE = "overview"         # its neutral stage runs on `dynamic`: hours the first time
 CUSP_CONVERGED = (3221.97, 201.5256)     # REFERENCE.md: c_lambda, Re over coarse, medium, fine
 
 # Published values (REFERENCE.md, "c_lambda = 1600"): fine mesh of 36 657 triangles; the
@@ -99,8 +99,9 @@ def add_paper_command(sub):
     p.add_argument("--out", default="paper", help="output folder (default paper/)")
     p.add_argument("--mesh", help="mesh level for every scene (default: the scenes', coarse)")
     p.add_argument("--store", default=DEFAULT_STORE, help=f"store folder (default {DEFAULT_STORE})")
-    p.add_argument("--without-plane", action="store_true", help="leave out the Re-c_lambda plane "
-                   f"(scenes/{PLANE_SCENE}.toml, whose resolved neutral curve takes about an hour the first time)")
+    p.add_argument("--plane", action="store_true", help="add the Re-c_lambda plane (scenes/"
+                   f"{PLANE_SCENE}.toml: fold curves on coarse, the resolved neutral curve on dynamic, "
+                   "which takes hours the first time; stored stages are reused)")
     p.set_defaults(run=run_paper)
 
 
@@ -109,7 +110,7 @@ def run_paper(args):
     t0 = time.perf_counter()
     runs = []
     for name in PAPER_SCENES:
-        if name == PLANE_SCENE and getattr(args, "without_plane", False):
+        if name == PLANE_SCENE and not getattr(args, "plane", False):
             continue
         scene = load_scene(SCENES_DIR / f"{name}.toml", args.mesh)
         print(f"scene {scene.name} ({scene.source}), mesh {scene.mesh_text()}", flush=True)

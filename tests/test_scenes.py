@@ -377,7 +377,7 @@ def test_paper_writes_figures_tables_and_report(tmp_path, capsys):
     """`bifurc paper` on coarse: both diagrams, their tables and the report with the folds
     beside the published and our converged values (REFERENCE.md: 202.323 / 201.854)."""
     out = tmp_path / "paper"
-    assert main(["paper", "--mesh", "coarse", "--store", str(tmp_path / "store"), "--out", str(out)]) == 0
+    assert main(["paper", "--mesh", "coarse", "--plane", "--store", str(tmp_path / "store"), "--out", str(out)]) == 0
     report = (out / "report.md").read_text()
     assert "## The Re - c_lambda plane" in report and (out / "overview" / "plane.png").exists()
     assert "| upper limit point Re | 202.32" in report and "| lower limit point Re | 201.85" in report
