@@ -162,9 +162,9 @@ def dynamic_counts(scale):
     """Mesh counts of the dynamic family's rung r: fine's columns in A and B, section C's
     columns and the rows times r (rounded to even numbers as channel.mesh does); r = 1.5 is
     the `dynamic` level."""
-    from channel.mesh import LEVELS
+    from channel.mesh import LEVELS, scaled_count
     a, b, c, rows = LEVELS["fine"]
-    return (a, b) + tuple(max(2, 2 * int(round(n * scale / 2))) for n in (c, rows))
+    return (a, b, scaled_count(c, scale), scaled_count(rows, scale))
 
 
 def _rung_row(channel, scale, meter, lu, h=None):

@@ -55,9 +55,9 @@ class Channel:
             geometry["Ld"] = float(Ld)
         name = None
         if counts is None and geometry["Ld"] != GEOMETRY["Ld"]:
-            from channel.mesh import LEVELS
+            from channel.mesh import LEVELS, scaled_count
             a, b, c, rows = LEVELS[check_level(level)]
-            counts = (a, b, max(2, 2 * int(round(c * geometry["Ld"] / GEOMETRY["Ld"] / 2))), rows)
+            counts = (a, b, scaled_count(c, geometry["Ld"] / GEOMETRY["Ld"]), rows)
             name = f"{level}(Ld={geometry['Ld']:g})"
         if counts is None:
             check_level(level)

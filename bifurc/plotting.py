@@ -151,6 +151,21 @@ def _monotone_pieces(c, re):
     return [(c[a:b + 1], re[a:b + 1]) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
 
 
+def _envelope(pieces, n=400):
+    """(grid, left, right, count) on a c_lambda grid over the pieces (c_lambda monotone along
+    each): the least and largest Re of the pieces covering each grid c_lambda, and how many."""
+    grid = np.linspace(min(p[0].min() for p in pieces), max(p[0].max() for p in pieces), n)
+    left, right = np.full(grid.size, np.inf), np.full(grid.size, -np.inf)
+    count = np.zeros(grid.size, dtype=int)
+    for pc, pre in pieces:
+        order = np.argsort(pc)
+        inside = (grid >= pc.min()) & (grid <= pc.max())
+        r = np.interp(grid[inside], pc[order], pre[order])
+        left[inside], right[inside] = np.minimum(left[inside], r), np.maximum(right[inside], r)
+        count[inside] += 1
+    return grid, left, right, count
+
+
 def _bounding_curves(s):
     """Point lists of the neutral curves through a Hopf point where the traced branch is
     stable before it and loses stability (bifurc.curves.hopf_rows): the branch is stable
@@ -177,13 +192,8 @@ def _shade_unstable(ax, summaries):
                                                                  np.array([q["re"] for q in pts]))]
             if not pieces:
                 continue
-            grid = np.linspace(min(p[0].min() for p in pieces), max(p[0].max() for p in pieces), 400)
-            left = np.full(grid.size, np.inf)
-            for pc, pre in pieces:
-                order = np.argsort(pc)
-                inside = (grid >= pc.min()) & (grid <= pc.max())
-                left[inside] = np.minimum(left[inside], np.interp(grid[inside], pc[order], pre[order]))
-            ok = np.isfinite(left)
+            grid, left, _, count = _envelope(pieces)
+            ok = count >= 1
             ax.fill_betweenx(grid[ok], left[ok], hi_x, facecolor="none", edgecolor="C3", alpha=0.35,
                              hatch="//", lw=0, label=None if done else "lower branch oscillatory-unstable")
             done = True
@@ -220,15 +230,7 @@ def plot_curves(summary, path, title=None):
                 text = f"{sp['kind']} ({sp['re']:.2f}, {sp['c_lambda']:.1f})"
                 ax.plot(sp["re"], sp["c_lambda"], style, ms=11, label=text)
     if len(pieces) >= 2:           # three steady states where two fold pieces cover c_lambda
-        grid = np.linspace(min(p[0].min() for p in pieces), max(p[0].max() for p in pieces), 400)
-        left, right = np.full(grid.size, np.inf), np.full(grid.size, -np.inf)
-        count = np.zeros(grid.size, dtype=int)
-        for pc, pre in pieces:
-            order = np.argsort(pc)
-            inside = (grid >= pc.min()) & (grid <= pc.max())
-            r = np.interp(grid[inside], pc[order], pre[order])
-            left[inside], right[inside] = np.minimum(left[inside], r), np.maximum(right[inside], r)
-            count[inside] += 1
+        grid, left, right, count = _envelope(pieces)
         where = count >= 2
         ax.fill_betweenx(grid, np.where(where, left, np.nan), np.where(where, right, np.nan),
                          where=where, color="C0", alpha=0.25, lw=0, label="three steady states")

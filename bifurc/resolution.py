@@ -90,7 +90,8 @@ def resolution_note(level, what="eigenvalues and Hopf points"):
 def next_rung(channel, scale=NEXT_RUNG):
     """The channel on the next rung: every mesh count times `scale` (the same grading, the
     same geometry and model options)."""
-    counts = tuple(max(2, 2 * int(round(c * scale / 2))) for c in channel.cmesh.counts)
+    from channel.mesh import scaled_count
+    counts = tuple(scaled_count(c, scale) for c in channel.cmesh.counts)
     return Channel(counts=counts, Ld=channel.cmesh.Ld, **channel.options)
 
 

@@ -28,6 +28,12 @@ LEVELS = {
 }
 
 
+def scaled_count(count, scale):
+    """A mesh count times scale, rounded to an even number (at least 2), as every refinement
+    family here rounds it."""
+    return max(2, 2 * int(round(count * scale / 2)))
+
+
 def check_level(level):
     if level not in LEVELS:
         raise ValueError(f"mesh level must be one of {', '.join(LEVELS)}; got {level!r}")
@@ -138,7 +144,7 @@ def channel_mesh(level="coarse", Lu=5.0, L=5.0, Ld=30.0, scale=1.0, counts=None)
         level = named[0] if named else "custom" + "x".join(map(str, counts))
     counts = counts or LEVELS[check_level(level)]
     if scale != 1.0:
-        counts = tuple(max(2, 2 * int(round(c * scale / 2))) for c in counts)
+        counts = tuple(scaled_count(c, scale) for c in counts)
         level = f"{level}*{scale:g}"
     n_a, n_b, n_c, n_y = counts
     xs, ys = graded_lines(n_a, n_b, n_c, n_y, Lu, L, Ld)
