@@ -75,7 +75,9 @@ if __name__ == "__main__":
             runs = json.load(f)["runs"] + runs
     result = {"runs": runs}
     if len(runs) >= 2:
-        result["comparison"] = compare(*runs[:2])
+        # the newest run against the first run of another strategy (the reference)
+        reference = next((r for r in runs if r["strategy"] != runs[-1]["strategy"]), runs[0])
+        result["comparison"] = compare(reference, runs[-1])
         print(json.dumps(result["comparison"]))
     if a.json:
         with open(a.json, "w") as f:

@@ -81,7 +81,10 @@ class Channel:
 
     def params_info(self, par: ModelParameters):
         d = par.as_dict()
-        return {"re": d["re"], "c_lambda": d["c_lambda"], "c_kappa": d["c_kappa"], "p_e": d["p_e"],
+        # c_kappa: the value in force; c_kappa_given: par.c_kappa (None: it follows c_lambda
+        # as h^2/12 c_lambda, which a continuation in c_lambda must know)
+        return {"re": d["re"], "c_lambda": d["c_lambda"], "c_kappa": d["c_kappa"],
+                "c_kappa_given": par.c_kappa, "p_e": d["p_e"],
                 "T": d["T"], "h": d["h"], **self.geometry, "law": d["law"], "outlet": d["outlet"],
                 "wall_mass": d["wall_mass"], "wall_damping": d["wall_damping"]}
 

@@ -61,10 +61,11 @@ def _model_args(p, re_required=True):
 
 
 def _eigen_args(p):
-    p.add_argument("--nev", type=int, default=6, help="eigenvalues per target (default 6)")
+    p.add_argument("--nev", type=int, default=6, help="eigenvalues per shift at least (default 6)")
     p.add_argument("--backend", default="slepc", choices=None, help="slepc (default) or arpack")
-    p.add_argument("--band", default="3,4", help="OMEGA_MAX,N: targets i omega, omega in "
-                   "[0, OMEGA_MAX] (default 3,4)")
+    p.add_argument("--band", default="3,4", help="OMEGA_MAX,N: the band 0 <= Im mu <= "
+                   "OMEGA_MAX, one shift per 1.5 of it (N: the targets of the strict solve, "
+                   "bifurc.stability's targets_wide) (default 3,4)")
     p.add_argument("--check-resolution", action="store_true", help="relocate every Hopf point "
                    "(stability: recompute the leading eigenvalues) on the next mesh rung, every "
                    "count x1.25, and report the differences (bifurc.resolution)")

@@ -205,7 +205,7 @@ def _check_eigen_args(args):
 def run_stability(args):
     from .problem import ChannelProblem
     from .reach import steady_at
-    from .stability import spectrum
+    from .stability import DEFAULT_STRATEGY, spectrum
     par = _params_from(args)
     _check_eigen_args(args)
     if args.branch not in (None, "upper", "intermediate", "lower"):
@@ -218,8 +218,8 @@ def run_stability(args):
     record = {"branch": label, "params": ch.params_info(par), "mesh": ch.mesh_info(),
               "observables": ch.observables(U)}
     w, n = _band(args.band)
-    note(f"eigen solve: {n} targets i omega, omega in [0, {w:g}], {args.nev} eigenvalues each, "
-         f"backend {args.backend}, {ch.model.n} dofs ...")
+    note(f"eigen solve: band 0 <= Im mu <= {w:g}, at least {args.nev} eigenvalues per shift "
+         f"(strategy {DEFAULT_STRATEGY}), {ch.model.n} dofs ...")
 
     def saved():
         if not args.json:
@@ -235,10 +235,11 @@ def run_stability(args):
     print(f"linear stability, {args.branch} branch, Re = {par.re:g}, c_lambda = {par.c_lambda:g}, "
           f"mesh = {ch.level} ({ch.model.n} dofs), backend {sp.backend}")
     print(f"  band searched: {sp.band}")
-    print(f"  {'Re mu':>12} {'Im mu':>12} {'residual':>10}")
+    print(f"  {'Re mu':>12} {'Im mu':>12} {'residual':>10}  solved for")
     shown = sp.as_list(max(args.show, 0))
     for e in shown:
-        print(f"  {e['real']:+12.6f} {e['imag']:+12.6f} {e['residual']:10.1e}")
+        print(f"  {e['real']:+12.6f} {e['imag']:+12.6f} {e['residual']:10.1e}  "
+              f"{'1e-10 (in the strip)' if e['strict'] else 'the sign of Re mu (off the strip)'}")
     if len(sp.eigenvalues) > len(shown):
         print(f"  ... {len(sp.eigenvalues) - len(shown)} more (all of them in --json)")
     print(f"  verdict: {verdict}; eigen solve {sp.seconds:.1f} s")

@@ -76,9 +76,10 @@ def add_curve_commands(sub):
     p.add_argument("--max-steps", type=int, default=300, help="accepted points per curve at most (default 300)")
     p.add_argument("--backend", default=None, help="eigen solver of the trace: slepc or arpack "
                    "(default slepc if installed, else arpack)")
-    p.add_argument("--band", default="1.5,3", help="OMEGA_MAX,N: eigen targets i omega, omega in "
-                   "[0, OMEGA_MAX], of the trace's stability (default 1.5,3)")
-    p.add_argument("--nev", type=int, default=6, help="eigenvalues per target (default 6)")
+    p.add_argument("--band", default="1.5,3", help="OMEGA_MAX,N: the band 0 <= Im mu <= "
+                   "OMEGA_MAX of the trace's stability, one shift per 1.5 of it (N: targets of "
+                   "the strict solve) (default 1.5,3)")
+    p.add_argument("--nev", type=int, default=6, help="eigenvalues per shift at least (default 6)")
     p.add_argument("--zero-hopf", action="store_true", help="locate zero-Hopf (fold-Hopf) "
                    "points on the curves: a real eigenvalue through 0, from shift-invert at "
                    "0 and i omega at every test (1 real + 1 complex LU more per point)")
@@ -132,7 +133,9 @@ def _start_run(args, command, required):
         # an option typed with --resume must agree with the file (bifurc.resume_check)
         from .commands import _band
         from .resume_check import refuse_contradictions
-        refuse_contradictions(args, record["arguments"],
+        # --check-resolution adds a report and changes no curve: it may be asked for on a
+        # resumed (or finished) run, e.g. after the curves are done
+        refuse_contradictions(args, record["arguments"], free=("json", "check_resolution"),
                               normalize={"c_lambda_range": _range, "band": _band})
         for key, value in record["arguments"].items():
             setattr(args, key, value)

@@ -181,7 +181,10 @@ def _finished(path):
     if path is None or not os.path.exists(path):
         return None
     branch = Branch.load(path)
-    return branch if not branch.stop_reason.startswith("interrupted") else False
+    # "running": the process was killed between two points (SIGKILL, the machine gone), so
+    # the curve goes on like an interrupted one; every other reason is a finished curve
+    unfinished = branch.stop_reason.startswith("interrupted") or branch.stop_reason == "running"
+    return False if unfinished else branch
 
 
 def _failed(path, exc, log):

@@ -64,7 +64,7 @@ def add_orbit_command(sub):
                    "their number (up to 48) until the smallest computed |mu| < R, so that every "
                    "multiplier outside radius R, the trivial one included, is known and no crossing "
                    "of the unit circle is hidden (0 < R < 1; 0: exactly K; default 0.5)")
-    p.add_argument("--band", default="2,5", help="OMEGA_MAX,N eigenvalue targets (default 2,5)")
+    p.add_argument("--band", default="2,5", help="OMEGA_MAX,N: the eigenvalue band 0 <= Im mu <= OMEGA_MAX (N: targets of the strict solve) (default 2,5)")
     p.add_argument("--check-resolution", action="store_true", help="with --from-hopf: locate the "
                    "equations' Hopf point on this mesh and on the next rung (every count x1.25) "
                    "and report the differences in Re and omega")

@@ -83,9 +83,16 @@ def make_parameters(re=200.0, c_lambda=1600.0, p_e=1.95, T=0.0, h=0.01, c_kappa=
 def parameters_from_info(p):
     """ModelParameters from a params_info dict (JSON, branch and cycle files); files written
     before the outlet option existed used the traction-free outlet, before the wall options
-    no wall mass or damping."""
+    no wall mass or damping.  Files from before c_kappa_given (the explicit bending
+    stiffness, None where it follows c_lambda) stored only the value in force: one that is
+    not h^2/12 c_lambda was given explicitly."""
+    if "c_kappa_given" in p:
+        c_kappa = p["c_kappa_given"]
+    else:
+        derived = p["h"] ** 2 / 12 * p["c_lambda"]
+        c_kappa = None if math.isclose(p.get("c_kappa", derived), derived, rel_tol=1e-12) else p["c_kappa"]
     return make_parameters(re=p["re"], c_lambda=p["c_lambda"], p_e=p["p_e"], T=p["T"], h=p["h"],
-                           law=p["law"], outlet=p.get("outlet", "traction-free"),
+                           c_kappa=c_kappa, law=p["law"], outlet=p.get("outlet", "traction-free"),
                            wall_mass=p.get("wall_mass", 0.0), wall_damping=p.get("wall_damping", 0.0))
 
 

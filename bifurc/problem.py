@@ -71,10 +71,16 @@ class ChannelProblem:
         pc = p + 1j * h * float(dp)
         par = self.par(pc)
         dJ = self.model.jacobian(uc, None, par)
-        dJ = dJ.imag / h if dJ.dtype.kind == "c" else dJ * 0.0
         dRp = self.model.dparam(uc, None, par, self.name)
-        dRp = dRp.imag / h if np.iscomplexobj(dRp) else dRp * 0.0
-        return self._scaled(dJ.tocsr()), self._scaled(dRp)
+        # the model assembles in the dtype of its state (channel.model), so a real result
+        # for a complex state means an assembly dropped the imaginary part somewhere: zeros
+        # would be a wrong derivative that looks right
+        for what, value in (("jacobian", dJ), (f"dparam({self.name!r})", dRp)):
+            if not np.iscomplexobj(value.data if sp.issparse(value) else value):
+                raise TypeError(f"second_derivative: the model's {what} came back real for a complex "
+                                f"state, so its complex-step derivative is lost (an assembly that drops "
+                                f"the imaginary part)")
+        return self._scaled((dJ.imag / h).tocsr()), self._scaled(dRp.imag / h)
 
     def inner_weights(self):
         """Arclength weights: RMS over the fluid unknowns plus BEAM_WEIGHT times the RMS over

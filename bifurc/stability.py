@@ -29,6 +29,10 @@ REAL_TOL = 1e-9                # |Im mu| <= REAL_TOL (1 + |mu|): a real eigenval
 AXIS_STRIP = 0.05              # a band search covers |Re mu| <= AXIS_STRIP along the axis: the
                                # coarse c_lambda = 100 pair 0.014 + 0.397i lay between the
                                # discs of the targets 0 and 1i and was missed before
+STRIP_MAX = 0.5                # the widest strip SpectrumCache asks for along a branch
+STRIP_SAFETY = 2.0             # the strip covers twice the last step's motion of Re mu
+REAL_REACH = 1.0               # the block strategy finds the real eigenvalue nearest 0 if it
+                               # lies within this distance (the eigen_fold tracker's)
 
 # How the band is searched.  benchmarks/eigen_cost.py measured the choices: the cost of a
 # solve here is its Krylov applications of (A - sigma B)^{-1} (80-90 % of the wall time on
@@ -37,29 +41,28 @@ AXIS_STRIP = 0.05              # a band search covers |Re mu| <= AXIS_STRIP alon
 # targets with more eigenvalues each need more applications, not fewer.
 # "targets": the original solve: one shift-invert run per target, ncv = max(2 nev + 1, 20);
 # "targets_wide": the same targets, nev, tolerance and residual test, ncv = max(4 nev + 6,
-#     30): fewer Krylov-Schur restarts (the default);
+#     30): fewer Krylov-Schur restarts (the strict method, every eigenvalue reported to tol);
 # "targets_reuse": as "targets_wide", and in a SpectrumCache the previous point's
 #     eigenvectors join the random start vectors (measured: no fewer applications).
-# "block_strip": shift-invert Arnoldi (solvers.eigen_block, block 1 by default) from one
-#     shift per 1.5 of omega; the eigenvalues in the strip |Re mu| <= AXIS_STRIP converged to
-#     tol, the others in the shifts' discs to 1e-6 once the sign of Re mu is certain (fine,
-#     1600/210: 6.7 LU against 16.0 for targets_wide in one run).  Explicit targets (the
-#     crossing locator's) keep Krylov-Schur.  Along the medium c_lambda = 100 trace (Re
-#     400-500, band 4,5) and the coarse c_lambda = 1600 trace it gives the same unstable
-#     counts and Hopf points as targets_wide (benchmarks/eigen_strategy_trace.py).  Not yet
-#     the default, because its contract is narrower than the one the rest of bifurc assumes
-#     (measured by flipping the default and running tests/test_stability.py): it reports
-#     only the strip and its discs, so (1) the eigen_fold tracker loses the real eigenvalue
-#     nearest 0 when that is off the strip (a Bratu fold; a c_lambda = 1600 trace with band
-#     (0, 1) has points with no eigenvalue at all), (2) eigenvalues off the strip carry
-#     residuals up to 1e-6, not 1e-8 (the pinned coarse pairs at Re 195), and (3) a step
-#     that carries an eigenvalue from one side of the strip to the other outside the discs
-#     hides it (a Brusselator step, Re mu -0.29 -> +0.19).
+# "block_strip" (the default): shift-invert Arnoldi (solvers.eigen_block, block 1) from one
+#     shift per 1.5 of omega; the eigenvalues in the strip |Re mu| <= strip converged to tol,
+#     the others in the shifts' discs to 1e-6 once the sign of Re mu is certain
+#     (Spectrum.strict() says which).  Explicit targets (the crossing locator's) keep
+#     Krylov-Schur.  Its contract matches what the rest of bifurc assumes of a band solve:
+#     each disc holds at least the nev eigenvalues nearest its shift; the first also holds
+#     the real eigenvalue nearest 0 when one lies within REAL_REACH (the eigen_fold tracker's,
+#     even off the strip: a Bratu fold, a c_lambda = 1600 trace with band (0, 1)); and along
+#     a branch SpectrumCache widens the strip to twice the last step's motion of Re mu, so
+#     that an eigenvalue that can cross the axis within the next step is converged (up to
+#     STRIP_MAX).  benchmarks/eigen_cost.py measured it on fine (c_lambda 1600, Re 210) in
+#     one run against the original and the wide-targets solves; benchmarks/
+#     eigen_strategy_trace.py compared it with targets_wide along the medium c_lambda = 100
+#     and coarse c_lambda = 1600 traces (same unstable counts and Hopf points).
 STRATEGIES = {"targets": {"ncv": None, "reuse": False},
               "targets_wide": {"ncv": "wide", "reuse": False},
               "targets_reuse": {"ncv": "wide", "reuse": True},
               "block_strip": {"ncv": None, "reuse": False, "block": True}}
-DEFAULT_STRATEGY = "targets_wide"
+DEFAULT_STRATEGY = "block_strip"
 
 
 def _ncv(rule, nev):
@@ -91,6 +94,13 @@ class Spectrum:
     def stable(self):
         return self.unstable_count == 0
 
+    def strict(self):
+        """Mask of the eigenvalues converged to the strict tolerance: all of them, except
+        under the block strategy, which converges only the strip |Re mu| <= stats["strip"]
+        to it (the others to 1e-6, with the sign of Re mu certain)."""
+        strip = self.stats.get("strip")
+        return np.ones(len(self.eigenvalues), bool) if strip is None else np.abs(self.eigenvalues.real) <= strip
+
     def real_eigenvalues(self):
         mu = self.eigenvalues
         return mu[np.abs(mu.imag) <= REAL_TOL * (1 + np.abs(mu))].real
@@ -101,18 +111,22 @@ class Spectrum:
         return mu[mu.imag > REAL_TOL * (1 + np.abs(mu))]
 
     def as_list(self, n=None):
-        return [{"real": float(z.real), "imag": float(z.imag), "residual": float(r)}
-                for z, r in list(zip(self.eigenvalues, self.residuals))[:n]]
+        """Per eigenvalue: real, imag, residual and strict (converged to the strict
+        tolerance; False: to 1e-6 with the sign of Re mu certain, see strict())."""
+        return [{"real": float(z.real), "imag": float(z.imag), "residual": float(r), "strict": bool(k)}
+                for z, r, k in list(zip(self.eigenvalues, self.residuals, self.strict()))[:n]]
 
 
 def spectrum(problem, u, p, nev=6, band=DEFAULT_BAND, targets=None, backend="slepc", tol=1e-10,
-             strategy=None, ncv=None, start=None):
+             strategy=None, ncv=None, start=None, strip=AXIS_STRIP):
     """Spectrum of the steady state (u, p) of `problem` (needs jacobian and mass).
 
     nev eigenvalues nearest each target (default: band_targets(band)); strategy: a key of
     STRATEGIES (default DEFAULT_STRATEGY), which sets the Krylov space size (ncv overrides
     it); start: a Spectrum of a nearby point whose eigenvectors start the Krylov runs
-    (SpectrumCache passes the previous one when the strategy reuses)."""
+    (SpectrumCache passes the previous one when the strategy reuses); strip: the half-width
+    of the strip along the axis that the block strategy converges to tol (SpectrumCache
+    widens it from the eigenvalues' motion along a branch)."""
     strategy = DEFAULT_STRATEGY if strategy is None else strategy
     if strategy not in STRATEGIES:
         raise ValueError(f"strategy must be one of {', '.join(STRATEGIES)}, got {strategy!r}")
@@ -121,8 +135,9 @@ def spectrum(problem, u, p, nev=6, band=DEFAULT_BAND, targets=None, backend="sle
     ncv = _ncv(STRATEGIES[strategy]["ncv"], nev) if ncv is None else ncv
     # a band (not explicit targets) must leave no gap along the axis (solvers.eigen cover)
     cover = (float(band[0]), AXIS_STRIP) if targets is None else None
-    if STRATEGIES[strategy].get("block") and targets is None:
-        r = block_band(A, M, float(band[0]), strip=AXIS_STRIP, tol=tol)
+    block = bool(STRATEGIES[strategy].get("block") and targets is None)
+    if block:
+        r = block_band(A, M, float(band[0]), strip=strip, tol=tol, min_count=nev, real_reach=REAL_REACH)
     else:
         targets = band_targets(band) if targets is None else list(targets)
         r = eigs_near(A, M, targets, nev=nev, backend=backend, tol=tol, ncv=ncv, start=start, cover=cover)
@@ -133,7 +148,9 @@ def spectrum(problem, u, p, nev=6, band=DEFAULT_BAND, targets=None, backend="sle
     stats = {"strategy": strategy, "ncv": ncv, "start": start is not None,
              "factorizations_real": n_real, "factorizations_complex": len(r.targets) - n_real,
              "solves": r.solves, "factor_seconds": r.factor_seconds, "solve_seconds": r.solve_seconds,
-             "trust_radius": [float(x) for x in r.trust_radius]}
+             "trust_radius": [float(x) for x in r.trust_radius],
+             "strip": float(strip) if block else None,
+             "loose": int(np.sum(np.abs(mu.real) > strip)) if block else 0}
     band_text = r.band + f"; strategy {strategy}" + (", started from the previous point" if start is not None else "")
     return Spectrum(mu, r.eigenvectors, r.residuals, band_text, r.backend, r.seconds, list(r.targets), stats)
 
@@ -146,6 +163,7 @@ class SpectrumCache:
         self.problem, self.options, self.size = problem, options, size
         self._entries = {}
         self._last = None
+        self._band_history = []          # (p, eigenvalues) of the last two band solves
         self.solves = 0
 
     def __call__(self, u, p):
@@ -155,9 +173,37 @@ class SpectrumCache:
                 self._entries.pop(next(iter(self._entries)))
             strategy = self.options.get("strategy") or DEFAULT_STRATEGY
             start = self._last if STRATEGIES.get(strategy, {}).get("reuse") else None
-            self._entries[key] = self._last = spectrum(self.problem, u, p, start=start, **self.options)
+            options = dict(self.options)
+            block = STRATEGIES.get(strategy, {}).get("block") and options.get("targets") is None
+            if block and "strip" not in options:
+                options["strip"] = self.strip_for(float(p))
+            sp = spectrum(self.problem, u, p, start=start, **options)
+            self._entries[key] = self._last = sp
+            if block:
+                self._band_history = (self._band_history + [(float(p), sp.eigenvalues)])[-2:]
             self.solves += 1
         return self._entries[key]
+
+    def strip_for(self, p):
+        """The strip half-width for a band solve at parameter p: wide enough that an
+        eigenvalue that can cross the axis before the next point is in it.  The rate of Re mu
+        per unit parameter is measured over the last two band solves (each eigenvalue near
+        the axis against the nearest one at the point before), and the strip covers
+        STRIP_SAFETY times the motion over the step just taken (the next is of similar
+        length), at least AXIS_STRIP and at most STRIP_MAX."""
+        if len(self._band_history) < 2:
+            return AXIS_STRIP
+        (p0, mu0), (p1, mu1) = self._band_history
+        near = mu1[np.abs(mu1.real) <= STRIP_MAX]
+        if p1 == p0 or not len(near) or not len(mu0):
+            return AXIS_STRIP
+        # an eigenvalue with no partner within STRIP_MAX entered the discs at p1 (it did not
+        # move there): it says nothing about the rate
+        partner = [mu0[np.argmin(np.abs(mu0 - z))] for z in near]
+        moved = max([abs((z - w).real) for z, w in zip(near, partner) if abs(z - w) <= STRIP_MAX],
+                    default=0.0)
+        rate = moved / abs(p1 - p0)
+        return float(min(STRIP_MAX, max(AXIS_STRIP, STRIP_SAFETY * rate * abs(p - p1))))
 
 
 def eigen_fold_value(sp: Spectrum):
@@ -180,10 +226,16 @@ class _Tracker:
         cand = sp.real_eigenvalues().astype(complex) if self.kind == "real" else sp.complex_pairs()
         if not len(cand):
             return float("nan")
-        if self.last is None:
-            k = np.argmin(np.abs(cand)) if self.kind == "real" else np.argmax(cand.real)
-        else:
+        k = None
+        if self.last is not None:
             k = np.argmin(np.abs(cand - self.last))
+            # the tracked eigenvalue is lost when nothing is nearer it than half its own
+            # size (a far real eigenvalue found at one point, outside the discs at the next):
+            # then start again, as at the first call
+            if abs(cand[k] - self.last) > max(0.5 * abs(self.last), AXIS_STRIP):
+                k = None
+        if k is None:
+            k = np.argmin(np.abs(cand)) if self.kind == "real" else np.argmax(cand.real)
         self.last = cand[k]
         return float(cand[k].real)
 

@@ -146,6 +146,20 @@ def compute_steady(ctx, st, up):
     return {"states": rows, "files": ["states.npz"]}
 
 
+def _unreadable(path, log):
+    """True (and the file moved aside to PATH.bad) when the branch file at `path` cannot be
+    loaded at all (cut short by a kill during the write): that alone proves it invalid."""
+    from continuation import Branch
+    try:
+        Branch.load(str(path))
+        return False
+    except Exception as err:                 # noqa: BLE001 - any failure to read is "unreadable"
+        bad = path.with_name(path.name + ".bad")
+        path.replace(bad)
+        log(f"  cannot read {path} ({type(err).__name__}: {err}); moved aside to {bad.name}, tracing again")
+        return True
+
+
 def compute_branch(ctx, st, up):
     from .branches import branch_summary, trace_branch
     from .commands import _BranchRows
@@ -156,12 +170,11 @@ def compute_branch(ctx, st, up):
         "backend": i["stability"]["backend"]}
     rows, branch = _BranchRows(), None
     if path.exists():                        # an unfinished stage of a killed run: resume it
-        ctx.log(f"  resuming the trace saved in {path}")
-        try:
+        if not _unreadable(path, ctx.log):
+            # a readable file is resumed, and an error while resuming is the run's error: the
+            # file stays for the next attempt (it used to be deleted on any ValueError)
+            ctx.log(f"  resuming the trace saved in {path}")
             branch = trace_branch(ch, None, None, None, resume=str(path), callback=rows, log=ctx.log)
-        except (ValueError, OSError, KeyError) as err:     # a file cut short by the kill
-            ctx.log(f"  cannot resume {path} ({type(err).__name__}: {err}); tracing again")
-            path.unlink()
     if branch is None:
         branch = trace_branch(ch, ctx.par(i["re_start"]), i["re_start"], i["re_stop"], ds=i["ds"],
                               out=str(path), store_states="all", log=ctx.log, stability=stability,

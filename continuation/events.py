@@ -65,25 +65,43 @@ class BoundEvent(Event):
         self.on_parameter = self.interpolable = bool(on_parameter)
 
 
+NOISE_FACTOR = 100.0    # |g| within this many tolerances: as near zero as a noisy g gets
+NOISE_RTOL = 1e-6       # ... which locates the zero once the bracket is this small (against
+                        # the first), the zero's place known to that fraction of the step
+BRACKET_RTOL = 1e-10    # a bracket this small against the first one: stop in any case
+
+
 def locate_zero(evaluate, s_a, g_a, s_b, g_b, tolerance, max_iterations=40):
     """Zero of g(s) bracketed by [s_a, s_b] (g_a, g_b of opposite signs, or g_b == 0).
 
     evaluate(s) -> (g, payload) corrects the point at arclength s onto the branch.
     Illinois regula falsi: superlinear like the secant method but keeps the bracket, halving
     the weight of an end point that is kept twice. Stops at |g| <= tolerance or when the
-    bracket has shrunk to rounding level. Returns (s, g, payload, evaluations, converged);
-    payload None means the zero is an end point of the bracket.
+    bracket has shrunk to rounding level.  A test function whose noise (from the corrector's
+    tolerance) exceeds `tolerance` never meets it: on dynamic a codimension-2 test function
+    of a Hopf curve (values 1e-2 at the step's ends) kept |g| at 1e-10 - 6e-9 across a
+    bracket of 6e-11 in s, and 40 evaluations would have cost two hours.  So the zero is
+    also located when |g| is within NOISE_FACTOR tolerances and the bracket within
+    NOISE_RTOL of the first; and the search stops at BRACKET_RTOL of the first bracket,
+    not converged unless |g| is that small (otherwise a jump: the sign changes without a
+    zero, e.g. two eigenvalues swap places).
+    Returns (s, g, payload, evaluations, converged); payload None means the zero is an end
+    point of the bracket.
     """
     if g_b == 0.0:
         return s_b, 0.0, None, 0, True
     last_replaced = None
     s, g, payload = s_b, g_b, None
+    first_width = abs(s_b - s_a)
     for evaluation in range(1, max_iterations + 1):
         s = (s_a * g_b - s_b * g_a) / (g_b - g_a)
         g, payload = evaluate(s)
         width = abs(s_b - s_a)
         if abs(g) <= tolerance or width <= 4e-16 * max(abs(s_a), abs(s_b)):
             return s, g, payload, evaluation, True
+        near_zero = abs(g) <= NOISE_FACTOR * tolerance
+        if (near_zero and width <= NOISE_RTOL * first_width) or width <= BRACKET_RTOL * first_width:
+            return s, g, payload, evaluation, near_zero
         if math.copysign(1.0, g) == math.copysign(1.0, g_b):
             s_b, g_b = s, g
             if last_replaced == "b":      # a kept twice: halve its weight

@@ -72,18 +72,28 @@ def _orthonormal(W):
 
 
 def block_disc(op, r_needed, strip, tol=1e-10, loose_tol=1e-6, sign_margin=0.1, block=1,
-               max_dim=480, seed=0):
+               max_dim=480, seed=0, min_count=0, real_within=0.0):
     """(mu, Phi, strict, radius, stats): eigenpairs of the pencil behind `op` (a ShiftInvert)
     nearest op.sigma until the trusted radius reaches r_needed (or max_dim vectors);
-    strict[j]: mu[j] lies in the strip and was converged to tol."""
+    strict[j]: mu[j] lies in the strip and was converged to tol.
+    The disc also holds at least the `min_count` eigenvalues nearest sigma (the contract "nev
+    eigenvalues nearest each shift" of solvers.eigen), and, if there is one within
+    `real_within` of sigma, a real one: then the real eigenvalue nearest 0 is in it when sigma
+    lies on the imaginary axis (every real eigenvalue nearer 0 is nearer sigma, and the walk
+    accepts in the order of distance), which the eigen_fold tracker of bifurc.stability needs
+    even where that eigenvalue is off the strip."""
     sigma, n = op.sigma, op.n
     stats = {"orth_seconds": 0.0, "ritz_seconds": 0.0}
     rng = np.random.default_rng(seed)
-    X = rng.standard_normal((n, block)) + 1j * rng.standard_normal((n, block))
-    X = op.apply(op.apply(X.astype(complex)))          # no component of the infinite eigenvalues
-    V = np.empty((n, max_dim + block), complex, order="F")
+    X = rng.standard_normal((n, block))
+    if op.dtype.kind == "c":
+        X = X + 1j * rng.standard_normal((n, block))
+    X = op.apply(op.apply(X.astype(op.dtype)))         # no component of the infinite eigenvalues
+    # a real shift of a real pencil runs in real arithmetic (a real LU and real solves, about
+    # a quarter of the complex cost); its Ritz values come in conjugate pairs
+    V = np.empty((n, max_dim + block), op.dtype, order="F")
     V[:, :block], _ = _orthonormal(X)
-    H = np.zeros((max_dim + block, max_dim), complex)
+    H = np.zeros((max_dim + block, max_dim), op.dtype)
     k, radius, nu, Y, accepted = 0, 0.0, np.zeros(0, complex), None, np.zeros(0, bool)
     while k + block <= max_dim:
         W = op.apply(V[:, k:k + block])
@@ -98,6 +108,9 @@ def block_disc(op, r_needed, strip, tol=1e-10, loose_tol=1e-6, sign_margin=0.1, 
             C2 = (W.conj().T @ Vk).conj().T
             W -= Vk @ C2
             C += C2
+        # an invariant subspace (a small pencil with fewer finite eigenvalues than asked
+        # for): the Ritz values are exact and the walk cannot grow the disc any further
+        exhausted = np.linalg.norm(W) <= 1e-12 * max(np.max(before), 1e-300)
         Q, R = _orthonormal(W)
         H[:k + block, k:k + block] = C
         H[k + block:k + 2 * block, k:k + block] = R
@@ -117,18 +130,32 @@ def block_disc(op, r_needed, strip, tol=1e-10, loose_tol=1e-6, sign_margin=0.1, 
         # a Ritz value whose error estimate keeps it outside the disc that must be covered
         # ends the walk: every eigenvalue nearer sigma is then accepted
         dist = 1.0 / np.abs(nu)
-        past = dist - r_needed >= np.maximum(err / sign_margin, 0.0)
+        index = np.arange(len(nu))
+        real = np.abs(mu.imag) <= 1e-9 * (1.0 + np.abs(mu))
+        first_real = int(np.flatnonzero(real)[0]) if real.any() else len(nu)
+        # Ritz values that may not end the walk: the min_count nearest, and every one up to
+        # the first real one while that search is still inside real_within
+        held = (index < min_count) | ((index <= first_real) & (dist <= real_within))
+        past = (dist - r_needed >= np.maximum(err / sign_margin, 0.0)) & ~held
         bad = np.flatnonzero(~(ok | past))
         conv = int(bad[0]) if len(bad) else len(nu)
         outside = np.flatnonzero(past[:conv])
-        accepted = ok & (np.arange(len(nu)) < conv) & ~past
+        accepted = ok & (index < conv) & ~past
         if len(outside):
             k0 = int(outside[0])
             radius = float(dist[k0] - err[k0])
         else:
             radius = float(dist[conv - 1]) if conv else 0.0
         stats["ritz_seconds"] += time.perf_counter() - t
-        if radius >= r_needed:
+        count_ok = int(accepted.sum()) >= min_count
+        real_ok = bool((accepted & real).any()) or radius >= real_within or \
+            (len(outside) > 0 and dist[int(outside[0])] > real_within)
+        if radius >= r_needed and count_ok and real_ok:
+            break
+        if exhausted:
+            # every finite eigenvalue is a Ritz value now: the disc it had to cover is
+            # provably covered when all of them passed
+            radius = max(radius, r_needed) if conv == len(nu) else radius
             break
     keep = np.flatnonzero(accepted)
     conv = len(keep)
@@ -143,10 +170,12 @@ def block_disc(op, r_needed, strip, tol=1e-10, loose_tol=1e-6, sign_margin=0.1, 
 
 def block_band(A, M, omega_max, strip=0.05, n_shifts=None, tol=1e-10, loose_tol=1e-6,
                sign_margin=0.1, block=1, max_dim=480, factorize=None, conjugates=True,
-               merge_rtol=1e-6, seed=0, offset=0.0) -> EigenResult:
+               merge_rtol=1e-6, seed=0, offset=0.0, min_count=0, real_reach=0.0) -> EigenResult:
     """The eigenvalues of A phi = mu M phi in the discs of shifts i w along 0 <= Im mu <=
     omega_max (band_shifts), each disc grown until it covers its part of the strip |Re mu|
-    <= strip; up to three rounds of added shifts fill any part of the strip left uncovered.
+    <= strip and holds the min_count eigenvalues nearest its shift; the first shift's disc
+    also holds the real eigenvalue nearest 0 if one lies within real_reach of 0 (block_disc).
+    Up to three rounds of added shifts fill any part of the strip left uncovered.
     Same result type as solvers.eigen.eigs_near; `band` says what is covered and which
     eigenvalues were accepted at the loose tolerance."""
     t0 = time.perf_counter()
@@ -162,8 +191,9 @@ def block_band(A, M, omega_max, strip=0.05, n_shifts=None, tol=1e-10, loose_tol=
     while queue:
         sigma, r_needed = queue.pop(0)
         op = ShiftInvert(A, M, sigma, factorize)
+        real_within = np.hypot(abs(sigma), real_reach) if real_reach and not done else 0.0
         mu, Phi, strict, r, st = block_disc(op, r_needed, strip, tol, loose_tol, sign_margin,
-                                            block, max_dim, seed)
+                                            block, max_dim, seed, min_count, real_within)
         mus.append(mu), vecs.append(Phi), stricts.append(strict)
         done.append(sigma), radius.append(r), counts.append(st)
         solves, calls = solves + op.solves, calls + op.calls

@@ -204,7 +204,7 @@ def test_eigen_failure_keeps_the_steady_state(tmp_path, monkeypatch, capsys):
     out = tmp_path / "s.json"
     assert main(["stability", "--re", "30", "--json", str(out)]) == 1
     err = capsys.readouterr().err
-    assert "eigen solve: 4 targets i omega, omega in [0, 3], 6 eigenvalues each" in err
+    assert "eigen solve: band 0 <= Im mu <= 3, at least 6 eigenvalues per shift (strategy block_strip)" in err
     assert one_line(err) == (
         "bifurc: failed: eigen solve at Re = 30, c_lambda = 1600, p_e = 1.95, mesh coarse, upper "
         "branch (band 3,4, nev 6, backend slepc): RuntimeError: EPS did not converge: 2 of 6 "

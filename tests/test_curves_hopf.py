@@ -164,3 +164,23 @@ def test_channel_problem_mass_derivative_taylor(steady_state, channel):
                                    eps0=1e-2)
         assert rem[0] > 1e-10
         assert all(3.6 < q < 4.4 for q in ratios(rem)), (scaled, ratios(rem))
+
+
+def test_a_curve_file_of_a_killed_run_is_continued_not_taken_as_finished(tmp_path):
+    """bifurc.curves reads each curve's checkpoint before a (resumed) neutral or fold-curve
+    run: a file whose stop_reason is still "running" (the process was killed between two
+    points) or "interrupted" is continued; any other reason is a finished curve.  (A hard
+    kill of a neutral run on dynamic left its first curve "running", and the resumed run
+    skipped it as finished.)"""
+    from bifurc.curves import _finished
+    pb = BrusselatorDAE()
+    path = tmp_path / "curve.npz"
+    params = ContinuationParameters(ds=0.05, ds_max=0.2, p_max=1.3, max_steps=100, save_path=str(path))
+    branch, _ = hopf_curve(pb, pb.steady(1.0, 2.0), 2.0, 1.0, 1.0, params)
+    assert branch.stop_reason.startswith("reached p_max")
+    assert _finished(str(path)).stop_reason == branch.stop_reason
+    assert _finished(str(tmp_path / "absent.npz")) is None
+    for reason in ("running", "interrupted (KeyboardInterrupt)"):
+        branch.stop_reason = reason
+        branch.save(str(path))
+        assert _finished(str(path)) is False, reason

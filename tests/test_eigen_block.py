@@ -64,3 +64,25 @@ def test_the_block_is_orthonormalised_even_when_nearly_dependent():
         Q, R = _orthonormal(X)
         assert np.allclose(Q.conj().T @ Q, np.eye(X.shape[1]), atol=1e-12)
         assert np.allclose(Q @ R, X, atol=1e-12 * np.linalg.norm(X))
+
+
+def test_each_disc_holds_its_nearest_eigenvalues_and_the_real_one_nearest_zero():
+    """A diagonal pencil with nothing in the strip: pairs -0.3 + i (0.2 ... 2.9) and real
+    eigenvalues -0.8, -1.6, ...  With min_count 4 each disc holds the 4 eigenvalues nearest
+    its shift; with real_reach 1 the first disc also holds -0.8, the real eigenvalue nearest
+    0 (off the strip: without it the band reports no real eigenvalue at all)."""
+    import scipy.sparse as sp
+    pairs = [-0.3 + 1j * w for w in np.arange(0.2, 3.0, 0.3)]
+    reals = [-0.8 * k for k in range(1, 30)]
+    blocks = [np.array([[z.real, z.imag], [-z.imag, z.real]]) for z in pairs] + [np.array([[r]]) for r in reals]
+    A = sp.block_diag(blocks, format="csr")
+    M = sp.identity(A.shape[0], format="csr")
+    known = np.array(pairs + [z.conjugate() for z in pairs] + reals)
+    bare = block_band(A, M, 3.0, strip=STRIP, max_dim=60)
+    assert not np.any(np.abs(bare.eigenvalues.imag) < 1e-12)
+    r = block_band(A, M, 3.0, strip=STRIP, max_dim=60, min_count=4, real_reach=1.0)
+    assert np.min(np.abs(r.eigenvalues - (-0.8))) < 1e-6
+    for s in r.targets:
+        nearest = known[np.argsort(np.abs(known - s))[:4]]
+        assert all(np.min(np.abs(r.eigenvalues - m)) < 1e-6 for m in nearest), s
+    assert all(np.min(np.abs(known - m)) < 1e-6 for m in r.eigenvalues)

@@ -317,11 +317,20 @@ def test_channel_leading_eigenvalues_pinned(coarse, steady_state):
     from bifurc.problem import ChannelProblem
     st = steady_state("coarse", 195.0, outlet="traction-free")   # the outlet of these pins
     pb = ChannelProblem(coarse, st.par)
-    s = spectrum(pb, st.U, 195.0, nev=6, band=(1.5, 3))
-    pairs = sorted(s.complex_pairs(), key=lambda z: -z.real)
-    assert pairs[0] == pytest.approx(-0.050853 + 0.127826j, abs=2e-6)
-    assert pairs[1] == pytest.approx(-0.097193 + 1.365145j, abs=2e-6)
-    assert s.stable and np.all(s.residuals < 1e-8)
+    # the default (block) strategy converges the strip |Re mu| <= 0.05 to 1e-10 and the rest
+    # to 1e-6 with the sign of Re mu certain; the strict strategy converges every eigenvalue
+    for strategy in ("block_strip", "targets_wide"):
+        s = spectrum(pb, st.U, 195.0, nev=6, band=(1.5, 3), strategy=strategy)
+        order = np.argsort(-s.eigenvalues.real)
+        mu, res = s.eigenvalues[order], s.residuals[order]
+        upper = mu.imag > 0
+        pairs, pair_res = mu[upper], res[upper]
+        assert pairs[0] == pytest.approx(-0.050853 + 0.127826j, abs=2e-6)
+        assert pairs[1] == pytest.approx(-0.097193 + 1.365145j, abs=2e-6)
+        assert np.all(pair_res[:2] < 1e-8), strategy
+        assert s.stable and np.all(s.residuals[s.strict()] < 1e-8), strategy
+        if strategy == "targets_wide":
+            assert np.all(s.strict()) and np.all(s.residuals < 1e-8)
 
 
 def test_a_crossing_that_is_not_located_is_still_reported(tmp_path):
