@@ -78,7 +78,7 @@ def locate_zero(evaluate, s_a, g_a, s_b, g_b, tolerance, max_iterations=40):
     Illinois regula falsi: superlinear like the secant method but keeps the bracket, halving
     the weight of an end point that is kept twice. Stops at |g| <= tolerance or when the
     bracket has shrunk to rounding level.  A test function whose noise (from the corrector's
-    tolerance) exceeds `tolerance` never meets it: on dynamic a codimension-2 test function
+    tolerance) exceeds `tolerance` never meets it: on dynamic the turning-point test function
     of a Hopf curve (values 1e-2 at the step's ends) kept |g| at 1e-10 - 6e-9 across a
     bracket of 6e-11 in s, and 40 evaluations would have cost two hours.  So the zero is
     also located when |g| is within NOISE_FACTOR tolerances and the bracket within
