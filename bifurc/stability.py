@@ -149,8 +149,7 @@ def spectrum(problem, u, p, nev=6, band=DEFAULT_BAND, targets=None, backend="sle
              "factorizations_real": n_real, "factorizations_complex": len(r.targets) - n_real,
              "solves": r.solves, "factor_seconds": r.factor_seconds, "solve_seconds": r.solve_seconds,
              "trust_radius": [float(x) for x in r.trust_radius],
-             "strip": float(strip) if block else None,
-             "loose": int(np.sum(np.abs(mu.real) > strip)) if block else 0}
+             "strip": float(strip) if block else None}
     band_text = r.band + f"; strategy {strategy}" + (", started from the previous point" if start is not None else "")
     return Spectrum(mu, r.eigenvectors, r.residuals, band_text, r.backend, r.seconds, list(r.targets), stats)
 
