@@ -46,7 +46,7 @@ def lu_times(problem, U, p, N, T):
         t1 = time.perf_counter()
         lu.solve(np.ones(A.shape[0]))
         out[name] = {"lu_s": t1 - t0, "solve_s": time.perf_counter() - t1}
-    out["default"]["backend"] = linear._default_backend()
+    out["default"]["backend"] = linear.default_backend()
     return out
 
 

@@ -13,8 +13,8 @@ import numpy as np
 
 from continuation import Branch, ContinuationParameters, continuation
 
-from .channel import Channel
-from .params import ParameterError, check_finite, check_level, check_positive, parameters_from_info
+from .channel import Channel, channel_of
+from .params import ParameterError, check_finite, check_level, check_positive, check_re, parameters_from_info
 from .problem import PARAMETERS, ChannelProblem
 
 BRANCH_NAMES = ("upper", "intermediate", "lower")
@@ -22,8 +22,8 @@ BRANCH_NAMES = ("upper", "intermediate", "lower")
 
 def channel_settings(channel, par, param="re"):
     """What is needed to rebuild the problem of a branch file."""
-    return {"mesh": channel.level, "params": channel.params_info(par), "parameter": param,
-            "dofs": int(channel.model.n)}
+    return {"mesh": channel.level, "channel": channel.spec, "params": channel.params_info(par),
+            "parameter": param, "dofs": int(channel.model.n)}
 
 
 def branch_problem(channel, par, name="re"):
@@ -36,19 +36,23 @@ def branch_problem(channel, par, name="re"):
 
 
 def problem_from_metadata(meta, channel=None):
-    p = meta["params"]
-    channel = channel or Channel(check_level(meta["mesh"]))
-    par = parameters_from_info(p)
+    par = parameters_from_info(meta["params"])
+    channel = channel or channel_of(meta, par)
     return channel, branch_problem(channel, par, meta.get("parameter", "re"))
 
 
-def check_range(param, start, stop):
-    """start and stop of a trace in `param` (re, c_lambda: > 0; p_e, T: finite)."""
+def check_range(param, start, stop, outside_range=True):
+    """start and stop of a trace in `param` (re: in the steady model's range, bifurc.params.RE_MAX,
+    unless outside_range; c_lambda: > 0; p_e, T: finite)."""
     if param not in PARAMETERS:
         raise ParameterError(f"param must be one of {', '.join(PARAMETERS)} (got {param!r})")
-    check = check_positive if param in ("re", "c_lambda") else check_finite
-    check(f"{param} start", start)
-    check(f"{param} stop", stop)
+    if param == "re":
+        check_re("re start", start, outside_range)
+        check_re("re stop", stop, outside_range)
+    else:
+        check = check_positive if param == "c_lambda" else check_finite
+        check(f"{param} start", start)
+        check(f"{param} stop", stop)
     if start == stop:
         raise ParameterError(f"the {param} stop must differ from its start (both {start})")
 
@@ -84,7 +88,9 @@ def trace_branch(channel, par, re_start, re_stop, ds=0.5, out=None, resume=None,
         meta = branch.settings.get("metadata", {})
         if not meta:
             raise ParameterError(f"resume: {resume} is not a bifurc branch file")
-        channel, problem = problem_from_metadata(meta, channel if channel and channel.level == meta["mesh"] else None)
+        same = channel is not None and (channel.spec == meta["channel"] if "channel" in meta
+                                        else channel.level == meta["mesh"])
+        channel, problem = problem_from_metadata(meta, channel if same else None)
         stability = meta.get("stability")
     else:
         check_range(param, re_start, re_stop)

@@ -25,6 +25,17 @@ from channel.steady import solve_steady
 from .params import GEOMETRY, check_level
 
 
+def channel_of(meta, par=None):
+    """The Channel of a stored result's metadata: its "channel" spec (Channel.spec), or, in
+    files from before the spec, its named level ("mesh") with the wall-velocity unknowns a
+    wall mass needs."""
+    spec = meta.get("channel")
+    if spec is not None:
+        return Channel(**spec)
+    level = meta["mesh"]["level"] if isinstance(meta["mesh"], dict) else meta["mesh"]
+    return Channel(check_level(level), wall_inertia=par is not None and par.wall_mass > 0)
+
+
 @dataclass
 class SteadyState:
     """A converged steady state with what users ask of it."""
@@ -48,6 +59,11 @@ class Channel:
         builds a custom mesh instead of the level's.  Ld: length of the downstream section
         (default 30, MODEL.md); another Ld scales the level's section-C columns with it, so
         the column density, and with it the resolution, stays the level's."""
+        # what rebuilds this channel (Channel(**spec)), stored in every result file
+        self.spec = {"level": level, "scale": float(scale),
+                     "counts": None if counts is None else [int(k) for k in counts],
+                     "Ld": None if Ld is None else float(Ld), "wall_inertia": bool(wall_inertia),
+                     "beam": beam, "convection": bool(convection)}
         geometry = dict(GEOMETRY)
         if Ld is not None:
             if not 1.0 <= float(Ld) <= 200.0:
@@ -72,7 +88,7 @@ class Channel:
 
     def mesh_info(self):
         cm = self.cmesh
-        return {"level": self.level, "triangles": cm.n_triangles,
+        return {"level": self.level, "channel": self.spec, "triangles": cm.n_triangles,
                 "nodes": int(cm.mesh.p.shape[1]), "beam_elements": cm.n_beam_elements if self.model.elastic else 0,
                 "effects": list(self.model.effects),
                 "dofs": int(self.model.n), "velocity_nodes": int(self.model.nV),

@@ -58,6 +58,8 @@ def _model_args(p, re_required=True):
     p.add_argument("--mesh", default="coarse", help="mesh level: " + ", ".join(LEVELS) + " (default "
                    "coarse; bifurc.resolution.VALIDITY says what each resolves)")
     p.add_argument("--json", metavar="FILE", help="also write the results to FILE as JSON")
+    p.add_argument("--outside-range", action="store_true", help="compute at Re beyond the "
+                   "steady model's range (Re <= 2000, bifurc.params.RE_MAX)")
 
 
 def _eigen_args(p):

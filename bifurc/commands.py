@@ -8,12 +8,12 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from .channel import Channel
+from .channel import Channel, channel_of
 from .params import (ParameterError, RunFailed, RunInterrupted, check_level, check_positive,
                      make_parameters, parameters_from_info)
 from .resolution import check_eigenvalues, check_hopf, format_hopf_check, resolution_note, validity
 from .resume_check import model_record, refuse_contradictions
-from .storage import write_json
+from .storage import save_state, write_json
 
 # What the commands print (see cli.py): result tables on stdout, flushed row by row where a
 # row is one computed point (branch, demo); all other progress lines (steady paths, eigen
@@ -48,6 +48,24 @@ def failure_names(what, saved=lambda: "nothing was saved"):
         raise RunFailed(f"{where}: {type(err).__name__}: {first_line(err)}; {saved()}") from err
 
 
+@contextmanager
+def keep_last_state(ch, args):
+    """A path to a steady state that gave up (bifurc.reach: a ParameterError with .last_state)
+    saves its last state, beside --json (FILE.last.npz) or as steady_last.npz, and says so."""
+    try:
+        yield
+    except ParameterError as err:
+        last = getattr(err, "last_state", None)
+        if last is None:
+            raise
+        U, at = last
+        path = (os.path.splitext(args.json)[0] if args.json else "steady") + "_last.npz"
+        save_state(path, U, {"what": "last state of the path to a steady state", "error": str(err),
+                             "params": ch.params_info(at), "mesh": ch.mesh_info()})
+        raise ParameterError(f"{err}; the path's last state (Re = {at.re:.7g}, p_e = {at.p_e:g}) "
+                             f"is saved in {path}") from None
+
+
 def _print_table(title, rows):
     print(title)
     width = max(len(k) for k, _ in rows)
@@ -61,7 +79,8 @@ def _params_from(args, re=None):
     return make_parameters(re=args.re if re is None else re, c_lambda=args.c_lambda,
                            p_e=args.p_e, law=args.law, outlet=args.outlet,
                            wall_mass=getattr(args, "wall_mass", 0.0),
-                           wall_damping=getattr(args, "wall_damping", 0.0))
+                           wall_damping=getattr(args, "wall_damping", 0.0),
+                           outside_range=getattr(args, "outside_range", False))
 
 
 def run_mesh(args):
@@ -99,8 +118,9 @@ def run_steady(args):
     par = _params_from(args)
     level = check_level(args.mesh)
     ch = Channel(level, wall_inertia=par.wall_mass > 0)
-    with failure_names(f"steady state at Re = {par.re:g}, c_lambda = {par.c_lambda:g}, p_e = "
-                       f"{par.p_e:g}, mesh {level}" + (f", {args.branch} branch" if args.branch else "")):
+    with keep_last_state(ch, args), failure_names(
+            f"steady state at Re = {par.re:g}, c_lambda = {par.c_lambda:g}, p_e = {par.p_e:g}, "
+            f"mesh {level}" + (f", {args.branch} branch" if args.branch else "")):
         st = ch.steady(par, log=note, branch=args.branch)
     s = steady_summary(ch, st)
     folds = ", ".join(f"{r:.6g}" for r in st.newton["folds_passed"]) or "none"
@@ -212,7 +232,8 @@ def run_stability(args):
         raise ParameterError(f"branch must be one of upper, intermediate, lower (got {args.branch!r})")
     ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
     where = f"Re = {par.re:g}, c_lambda = {par.c_lambda:g}, p_e = {par.p_e:g}, mesh {ch.level}"
-    with failure_names(f"steady state at {where}" + (f", {args.branch} branch" if args.branch else "")):
+    with keep_last_state(ch, args), failure_names(
+            f"steady state at {where}" + (f", {args.branch} branch" if args.branch else "")):
         U, label, _ = steady_at(ch, par, args.branch, log=note)
     args.branch = label
     record = {"branch": label, "params": ch.params_info(par), "mesh": ch.mesh_info(),
@@ -348,7 +369,7 @@ def _branch_setup(args):
         refuse_contradictions(args, branch_record(saved), normalize={"band": _band})
         meta = saved.settings["metadata"]
         par = parameters_from_info(meta["params"])
-        ch = Channel(check_level(meta["mesh"]), wall_inertia=par.wall_mass > 0)
+        ch = channel_of(meta, par)
         rec = branch_record(saved)
         return meta.get("parameter", "re"), rec["start"], rec["stop"], par, ch, args.resume
     param = args.param
@@ -359,7 +380,7 @@ def _branch_setup(args):
                              "or --resume FILE")
     if param != "re" and args.re is None:
         raise ParameterError(f"a trace in {param} needs --re (the Reynolds number, > 0)")
-    check_range(param, start, stop)
+    check_range(param, start, stop, outside_range=args.outside_range)
     if not check_positive("ds", args.ds) >= 1e-5:
         raise ParameterError(f"ds must be >= 1e-05, the smallest step (got {args.ds!r})")
     par = _params_from(args, re=start if param == "re" else args.re)

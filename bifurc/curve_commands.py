@@ -29,7 +29,7 @@ import json
 import os
 import sys
 
-from .params import ParameterError, check_level, make_parameters
+from .params import ParameterError, check_level, check_re, make_parameters
 from .storage import write_json
 
 __all__ = ["add_curve_commands", "run_foldcurve", "run_neutral"]
@@ -94,7 +94,8 @@ def add_curve_commands(sub):
 
 def _params(args, c_lambda, re=200.0):
     return make_parameters(re=re, c_lambda=c_lambda, p_e=args.p_e, law=args.law, outlet=args.outlet,
-                           wall_mass=args.wall_mass, wall_damping=args.wall_damping)
+                           wall_mass=args.wall_mass, wall_damping=args.wall_damping,
+                           outside_range=args.outside_range)
 
 
 def _max_steps(args):
@@ -113,7 +114,7 @@ _RUN_KEYS = {"foldcurve": ("c_lambda_start", "c_lambda_stop", "re_start", "re_st
              "neutral": ("c_lambda", "re_start", "re_stop", "branch", "c_lambda_range", "re_max",
                          "ds", "backend", "band", "nev", "max_steps", "zero_hopf",
                          "zero_hopf_nev")}
-_MODEL_KEYS = ("p_e", "law", "outlet", "wall_mass", "wall_damping", "mesh")
+_MODEL_KEYS = ("p_e", "law", "outlet", "wall_mass", "wall_damping", "mesh", "outside_range")
 
 
 def _start_run(args, command, required):
@@ -145,6 +146,10 @@ def _start_run(args, command, required):
         if missing:
             raise ParameterError(f"{command} needs " + ", ".join("--" + k.replace("_", "-") for k in missing)
                                  + " (or --resume FILE)")
+        # the Re bounds in the steady model's range (bifurc.params.RE_MAX) unless --outside-range
+        for name in ("re_start", "re_stop", "re_max"):
+            if getattr(args, name, None) is not None:
+                check_re(name, getattr(args, name), args.outside_range)
         args.out = args.out or f"{command}.json"
         arguments = {k: getattr(args, k) for k in _RUN_KEYS[command] + _MODEL_KEYS}
         write_json(args.out, {"command": command, "arguments": arguments, "finished": False})

@@ -218,7 +218,8 @@ def run_cycle(channel, par, branch="upper", start="perturb", dt=0.01, periods=No
         check_positive("amplitude", amplitude)
         U_start, U0 = start_state(channel, par, branch, start, amplitude, log=log)
         steady = channel.energy(U0, par)
-        meta = {"mesh": channel.level, "params": channel.params_info(par), "branch": branch,
+        meta = {"mesh": channel.level, "channel": channel.spec, "params": channel.params_info(par),
+                "branch": branch,
                 "start": start, "dt": dt, "periods": periods, "t_end": t_end,
                 "amplitude": amplitude if start == "hopf" else None,
                 "steady": {"observables": channel.observables(U0),
@@ -288,7 +289,7 @@ def _cycle_saved(path, started):
 def cycle_command(args):
     """`bifurc cycle` (arguments in cli.py): checks, --resume refusals, one progress line per
     period on stderr, a failure message naming the checkpoint."""
-    from .channel import Channel
+    from .channel import Channel, channel_of
     from .commands import _params_from, _print_table, failure_names, note
     from .params import check_level, parameters_from_info
     from .resume_check import cycle_record, refuse_contradictions
@@ -298,7 +299,7 @@ def cycle_command(args):
         meta = load_checkpoint_meta(args.resume)
         refuse_contradictions(args, cycle_record(meta))
         par = parameters_from_info(meta["params"])
-        ch = Channel(check_level(meta["mesh"]), wall_inertia=par.wall_mass > 0)
+        ch = channel_of(meta, par)
         branch, out = meta["branch"], args.resume
     else:
         if args.re is None:

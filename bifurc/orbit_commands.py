@@ -133,6 +133,18 @@ def _orbit_from_file(args, problem, progress):
                          callback=progress, **_multiplier_options(args))
 
 
+# The README's criticality study (coarse, c_lambda 100, the Hopf start at N = 20, 40, 80
+# steps a period): the law Re - Re_0 = a A^2 has a = -0.44 at N = 20 (the wrong sign: the
+# 20-step map's Lyapunov coefficient has an O(h^2) error larger than itself), +6.64 at 40 and
+# +8.14 at 80 (Richardson: +8.6, supercritical).  Below this N the sign is not reliable.
+CRITICALITY_STEPS = 40
+
+
+def criticality_record(steps):
+    """What the JSON says about the criticality of an orbit run at `steps` a period."""
+    return {"reliable_from_steps": CRITICALITY_STEPS, "reliable": steps >= CRITICALITY_STEPS}
+
+
 def _check_args(args):
     if args.re is None:
         raise ParameterError("orbit needs --re (or --resume FILE)")
@@ -200,6 +212,10 @@ def run_orbit(args):
     from .reach import steady_at
     from .stability import spectrum
     _check_args(args)
+    if args.steps < CRITICALITY_STEPS:
+        print(f"bifurc: warning: --steps {args.steps} is below {CRITICALITY_STEPS}, where the README's "
+              f"criticality study finds the sign of a Hopf start's law (and radial multiplier) "
+              f"reliable; at 20 steps it came out wrong", file=sys.stderr)
     par = _params_from(args)
     ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
     log = lambda m: print(m, file=sys.stderr)
@@ -227,7 +243,7 @@ def run_orbit(args):
     out = {"params": ch.params_info(par), "mesh": ch.mesh_info(), "branch": label,
            "eigenvalue": eigenvalue, "steps": args.steps, "lu": lu,
            "discrete_mode": {"growth_rate": sigma_h, "period": T_h}, "map_hopf": map_hopf,
-           "resolution": resolution,
+           "resolution": resolution, "criticality": criticality_record(args.steps),
            "multiplier_options": {"initial": args.multipliers, "radius": args.multiplier_radius or None,
                                   "max": 48}, "orbits": []}
     run = _OrbitRun(args, ch, problem, out, U)

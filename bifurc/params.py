@@ -9,6 +9,17 @@ from channel.parameters import LAWS, OUTLETS, ModelParameters
 
 GEOMETRY = {"Lu": 5.0, "L": 5.0, "Ld": 30.0}
 
+# The steady model's range in Re.  Every result bifurc measures lies at Re <= 600 (the limit
+# points near 202, the neutral curves); MODEL.md's range of interest is 190-400.  Beyond
+# RE_MAX the 2D steady laminar flow is no longer what a channel carries (plane channel flow
+# turns turbulent from a centreline, half-width Reynolds number near 1000, 0.75 Re here),
+# and the meshes stop resolving it: coarse's energy budget in its published form, which
+# measures the discretisation, is out by 6.8e-5 at Re 200, 6.7e-4 at 600 and 3.4e-3 at 3000.
+# A path to Re 1e7 from low Re would step for hours (natural continuation moves at most 50
+# in Re per step).  make_parameters(outside_range=True), `--outside-range` on the command
+# line, computes such states anyway.
+RE_MAX = 2000.0
+
 
 class ParameterError(ValueError):
     """A parameter outside its allowed range."""
@@ -65,16 +76,29 @@ def _nonnegative(name, value):
     return v
 
 
+def check_re(name, value, outside_range=False):
+    """value of an Re-like parameter (re, re_stop, re_max...): > 0 and, unless outside_range,
+    at most RE_MAX (see there why)."""
+    v = _positive(name, value)
+    if v > RE_MAX and not outside_range:
+        raise ParameterError(f"{name} = {value:g} lies outside the steady model's range 0 < Re <= "
+                             f"{RE_MAX:g} (beyond it 2D steady laminar flow is not what the channel "
+                             f"carries and the meshes do not resolve it); --outside-range "
+                             f"(outside_range=True) computes it anyway")
+    return v
+
+
 def make_parameters(re=200.0, c_lambda=1600.0, p_e=1.95, T=0.0, h=0.01, c_kappa=None, law="new",
-                    outlet="parallel", wall_mass=0.0, wall_damping=0.0):
-    """Validated ModelParameters.  Allowed: re > 0, c_lambda > 0, p_e finite, T finite,
+                    outlet="parallel", wall_mass=0.0, wall_damping=0.0, outside_range=False):
+    """Validated ModelParameters.  Allowed: 0 < re <= RE_MAX (any re > 0 with
+    outside_range=True), c_lambda > 0, p_e finite, T finite,
     h > 0, c_kappa > 0 or None (= h^2/12 c_lambda), law in {new, old}, outlet in
     {parallel (default), traction-free}, wall_mass >= 0 and wall_damping >= 0 (default 0,
     MODEL.md "Optional wall effects"; wall_mass > 0 needs Channel(..., wall_inertia=True))."""
     return ModelParameters(
         wall_mass=_nonnegative("wall_mass", wall_mass),
         wall_damping=_nonnegative("wall_damping", wall_damping),
-        re=_positive("re", re), c_lambda=_positive("c_lambda", c_lambda), p_e=_finite("p_e", p_e),
+        re=check_re("re", re, outside_range), c_lambda=_positive("c_lambda", c_lambda), p_e=_finite("p_e", p_e),
         T=_finite("T", T), h=_positive("h", h),
         c_kappa=None if c_kappa is None else _positive("c_kappa", c_kappa), law=check_law(law),
         outlet=check_outlet(outlet))
@@ -85,7 +109,8 @@ def parameters_from_info(p):
     before the outlet option existed used the traction-free outlet, before the wall options
     no wall mass or damping.  Files from before c_kappa_given (the explicit bending
     stiffness, None where it follows c_lambda) stored only the value in force: one that is
-    not h^2/12 c_lambda was given explicitly."""
+    not h^2/12 c_lambda was given explicitly.  A stored Re is taken as it is (a run made with
+    outside_range=True resumes without it)."""
     if "c_kappa_given" in p:
         c_kappa = p["c_kappa_given"]
     else:
@@ -93,7 +118,8 @@ def parameters_from_info(p):
         c_kappa = None if math.isclose(p.get("c_kappa", derived), derived, rel_tol=1e-12) else p["c_kappa"]
     return make_parameters(re=p["re"], c_lambda=p["c_lambda"], p_e=p["p_e"], T=p["T"], h=p["h"],
                            c_kappa=c_kappa, law=p["law"], outlet=p.get("outlet", "traction-free"),
-                           wall_mass=p.get("wall_mass", 0.0), wall_damping=p.get("wall_damping", 0.0))
+                           wall_mass=p.get("wall_mass", 0.0), wall_damping=p.get("wall_damping", 0.0),
+                           outside_range=True)
 
 
 def check_positive(name, value):

@@ -25,6 +25,8 @@ located as an event): the states beyond are no discretisation of a flow.
 """
 from __future__ import annotations
 
+import time
+
 from continuation import ContinuationParameters, Event, continuation
 from channel.steady import REFERENCE_START, START_RE, low_re_start, smallest_area_ratio, solve_steady
 from solvers.newton import NewtonError
@@ -32,6 +34,29 @@ from solvers.newton import NewtonError
 from .branches import BRANCH_NAMES
 from .params import ParameterError
 from .problem import ChannelProblem
+
+
+PROGRESS_SECONDS = 10.0   # a leg of the path reports where it is at most this often
+
+
+class _Progress:
+    """Callback of one leg of the path: logs "<leg>: <name> = p (target t), n steps" at its
+    first step and then every PROGRESS_SECONDS, so a long path shows how far it has to go;
+    keeps the leg's last point (u, p) for the message and the state of a path that gives up."""
+
+    def __init__(self, log, leg, name, target, then=None):
+        self.log, self.leg, self.name, self.target, self.then = log, leg, name, target, then
+        self.shown, self.last = None, None
+
+    def __call__(self, b):
+        self.last = (b.resume["u"], float(b.resume["p"]))
+        now = time.perf_counter()
+        if self.log and (self.shown is None or now - self.shown >= PROGRESS_SECONDS):
+            self.shown = now
+            self.log(f"  {self.leg}: {self.name} = {self.last[1]:.7g} (target {self.target:g}), "
+                     f"{len(b) - 1} steps")
+        if self.then is not None:
+            self.then(b)
 
 
 def search_bound(re):
@@ -49,15 +74,22 @@ class _Absent(Exception):
     """The wanted state is not on the trace; `found`: what the trace met (limit points, where
     and why it stopped), for the ParameterError raised to the user."""
 
-    def __init__(self, message, found=None):
+    def __init__(self, message, found=None, answer=False):
         super().__init__(message)
-        self.found = found or {}
+        # answer: the trace settled that the state does not exist (a branch that ends at a
+        # limit point before the target) rather than giving up on the way
+        self.found, self.answer = found or {}, answer
 
 
-def _not_found(message, why):
-    """ParameterError(message) carrying the trace's findings as .found (tests pin them)."""
+def _not_found(message, why, par, name="re"):
+    """ParameterError(message) carrying the trace's findings as .found (tests pin them) and
+    its last point as .last_state = (U, parameters there), which the commands save so a path
+    that gave up keeps what it reached (None where it made no step or settled that the state
+    does not exist)."""
     err = ParameterError(message)
     err.found = why.found
+    last = None if why.answer else getattr(why, "last", None)
+    err.last_state = None if last is None else (last[0], par.replace(**{name: last[1]}))
     return err
 
 
@@ -89,7 +121,8 @@ def _natural_leg(problem, U, re0, target, log):
                                  direction=1 if target > re0 else -1, p_max=max(target, re0),
                                  p_min=min(target, re0), max_steps=500, newton_tol=1e-9,
                                  max_newton_iterations=8, store_states="none")
-    b = continuation(problem, U, re0, prm)
+    b = continuation(problem, U, re0, prm,
+                     callback=_Progress(log, "natural continuation in Re", "Re", target))
     if log:
         log(f"  natural continuation in Re: {len(b) - 1} steps to Re = {b.resume['p']:.6g} "
             f"({b.stop_reason})")
@@ -118,19 +151,28 @@ def _arclength_leg(problem, U, re, target, branch, folds, ds, log):
         folds[before:] = [sp.param for sp in b.folds]
         passed = {"upper": 1, "intermediate": 2}.get(branch)
         if passed is not None and len(folds) >= passed:
-            raise _Absent(f"the {branch} branch ends at the limit point Re = {folds[passed - 1]:.6g}")
+            raise _Absent(f"the {branch} branch ends at the limit point Re = {folds[passed - 1]:.6g}",
+                          answer=True)
         if len(folds) >= 2 and b.params[-1] > target:
-            raise _Absent(f"the lower branch starts at the limit point Re = {folds[1]:.6g} > {target:g}")
+            raise _Absent(f"the lower branch starts at the limit point Re = {folds[1]:.6g} > {target:g}",
+                          answer=True)
         if len(folds) == 2 and b.params[-1] < target and b.tangent_params[-1] > 0:
             raise _PastTheFolds(b.resume["u"], float(b.resume["p"]))
 
     # a trace that starts at the target (the natural leg reached it on the upper branch)
     # does not count that start as a crossing: g = 0 there and the engine needs a sign change
     event = Event("re_target", lambda u, p, t: p - target, 1e-10)
-    trace = continuation(problem, U, re, prm, events=[event], callback=check)
+    progress = _Progress(log, "arclength in Re", "Re", target, then=check)
+    try:
+        trace = continuation(problem, U, re, prm, events=[event], callback=progress)
+    except _Absent as why:
+        why.last = progress.last
+        raise
     what = "any steady state" if branch is None else f"the {branch} branch"
-    raise _Absent(f"could not reach {what} along the branch from Re = {re:g} (limit points passed: "
+    err = _Absent(f"could not reach {what} along the branch from Re = {re:g} (limit points passed: "
                   f"{', '.join(f'{r:.6g}' for r in folds) or 'none'}; trace stopped: {trace.stop_reason})")
+    err.last = (trace.resume["u"], float(trace.resume["p"]))
+    raise err
 
 
 class _Stopped(Exception):
@@ -175,8 +217,9 @@ def _trace_to_target(problem, U, p0, target, direction, bounds, start_label, bra
     events = [Event("target", lambda u, p, t: p - target, 1e-10),
               # the min over triangles of an area ratio (order 0.1 near it), to round-off
               Event("mesh_inverts", lambda u, p, t: smallest_area_ratio(problem.model, u), 1e-12)]
+    progress = _Progress(log, f"arclength in {shown}", shown, target, then=check)
     try:
-        trace = continuation(problem, U, p0, prm, events=events, callback=check)
+        trace = continuation(problem, U, p0, prm, events=events, callback=progress)
         stop = f"the trace stopped at {shown} = {trace.params[-1]:.7g} ({trace.stop_reason})"
         found = {"stopped_at": trace.params[-1], "stop": trace.stop_reason}
     except _Reached as hit:
@@ -186,10 +229,13 @@ def _trace_to_target(problem, U, p0, target, direction, bounds, start_label, bra
         stop = (f"the mesh inverts at {shown} = {sp.param:.7g} (y_max {sp.observables['y_max']:.4g}: "
                 f"the wall moves further than the spines can follow)")
         found = {"stopped_at": sp.param, "stop": "mesh inverts", "y_max": sp.observables["y_max"]}
+        progress.last = (sp.state, sp.param)   # the last point with no inverted element
     folds = seen["branch"].folds if "branch" in seen else []
     passed = ", ".join(f"{sp.param:.7g}" for sp in folds) or "none"
     found["folds"] = [sp.param for sp in folds]
-    raise _Absent(f"limit points passed at {shown} = {passed}; {stop}", found)
+    err = _Absent(f"limit points passed at {shown} = {passed}; {stop}", found)
+    err.last = progress.last
+    raise err
 
 
 COARSE_PATH_DOFS = 100_000   # above this many unknowns the path runs on coarse (below)
@@ -292,7 +338,7 @@ def steady_at(channel, par, branch=None, log=None, ds=0.5):
             raise _not_found(f"no {branch or 'steady'} state at Re = {target:g} (c_lambda = "
                              f"{par.c_lambda:g}, p_e = {par.p_e:g}): the trace down in Re from the "
                              f"start at Re = {re0:g} (natural continuation to {re:.7g}, then "
-                             f"arclength): {why}", why) from None
+                             f"arclength): {why}", why, par) from None
         info["folds"] = folds
         return solve_steady(model, par, U).x, label, info
     folds = info["folds"]
@@ -305,7 +351,7 @@ def steady_at(channel, par, branch=None, log=None, ds=0.5):
         except _Reached as hit:
             return solve_steady(model, par, hit.special.state).x, hit.label, info
         except _Absent as why:
-            raise ParameterError(f"no {branch or 'steady'} branch at Re = {target:g}: {why}") from None
+            raise _not_found(f"no {branch or 'steady'} branch at Re = {target:g}: {why}", why, par) from None
         except _PastTheFolds as past:
             U, re, steps = _natural_leg(problem, past.u, past.p, target, log)
             info["natural_steps"] += steps
@@ -330,6 +376,6 @@ def _by_external_pressure(channel, par, branch, log, ds):
         raise _not_found(f"no {branch or 'steady'} state at p_e = {par.p_e:g} (Re = {par.re:g}, "
                          f"c_lambda = {par.c_lambda:g}): the trace in p_e from the {label} state at "
                          f"p_e = {p_ref:g}, searching p_e in [{bounds[0]:g}, {bounds[1]:g}]: {why}",
-                         why) from None
+                         why, par, "p_e") from None
     info["p_e_folds"] = folds
     return solve_steady(channel.model, par, U).x, label, info

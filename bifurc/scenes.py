@@ -35,6 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from channel.mesh import LEVELS as MESH_LEVELS
+from continuation.branch import SIDECAR
 
 from .params import ParameterError, RunFailed, RunInterrupted
 
@@ -303,9 +304,38 @@ def code_version(root=None):
     return _CODE_VERSION[root]
 
 
-def stage_key(name, inputs, upstream_keys, version):
-    text = json.dumps({"stage": name, "inputs": inputs, "upstream": upstream_keys, "code": version},
-                      sort_keys=True)
+# What besides the code and the inputs can change a stored result beyond rounding:
+# - the LU backend (solvers.linear, BIFURC_LU): PARDISO perturbs tiny pivots where SuperLU
+#   pivots by threshold, and runs out of memory later, so a near-singular step or a large
+#   mesh can fail on one and pass on the other (where both pass, the coarse c_lambda 1600
+#   trace's folds agree to 5e-14);
+# - scikit-fem (the mesh's dof numbering and quadrature: the meaning of a stored state),
+#   numpy and scipy (ARPACK, SuperLU, sparse orderings), pypardiso (the MKL it brings),
+#   petsc4py and slepc4py (the eigen backend and its defaults): any version change.
+# Not in the key: the thread count.  MKL's conditional numerical reproducibility makes a
+# run bitwise repeatable for a given count (solvers.linear), not across counts: another
+# count sums in another order.  Measured on that trace with 1 and 2 threads: the folds agree
+# to 8e-14, the branch points lie up to 1.1e-5 apart in Re (the step control meets the
+# rounding differences), each converged to 1e-9 on the same branch: the same result.
+KEY_PACKAGES = ("numpy", "scipy", "scikit-fem", "pypardiso", "petsc4py", "slepc4py")
+
+
+def environment():
+    """The LU backend and the versions of KEY_PACKAGES (None where not installed)."""
+    from importlib.metadata import PackageNotFoundError, version
+    from solvers.linear import default_backend
+
+    def installed(name):
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return None
+    return {"lu": default_backend(), "versions": {name: installed(name) for name in KEY_PACKAGES}}
+
+
+def stage_key(name, inputs, upstream_keys, version, env=None):
+    text = json.dumps({"stage": name, "inputs": inputs, "upstream": upstream_keys, "code": version,
+                       "environment": environment() if env is None else env}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:20]
 
 
@@ -324,10 +354,12 @@ def plan(scene: Scene, store=DEFAULT_STORE, version=None):
     store holds it."""
     from .stages import stage_graph
     version = version or code_version()
+    env = environment()
     stages = stage_graph(scene)
     keys = {}
     for st in stages:
-        st.key = keys[st.name] = stage_key(st.name, st.inputs, {u: keys[u] for u in st.upstream}, version)
+        st.key = keys[st.name] = stage_key(st.name, st.inputs, {u: keys[u] for u in st.upstream},
+                                           version, env)
         st.folder = Path(store) / f"{st.name}-{st.key}"
         st.stored = (st.folder / "stage.json").is_file()
     return stages
@@ -400,6 +432,10 @@ def write_outputs(run: SceneRun, out):
         for name in result.get("figures", []) + result.get("files", []):   # PNGs, npz files
             shutil.copyfile(st.folder / name, out / name)
             written.append(out / name)
+            states = st.folder / (name + SIDECAR)     # a branch file's states (continuation.branch)
+            if states.exists():
+                shutil.copyfile(states, out / states.name)
+                written.append(out / states.name)
     (out / "tables.md").write_text(tables_text(run))
     return written + [out / "tables.md"]
 

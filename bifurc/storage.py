@@ -36,3 +36,22 @@ def write_json(path, obj):
         json.dump(_plain(obj), f, indent=2)
         f.write("\n")
     os.replace(tmp, path)
+
+
+def save_state(path, U, info):
+    """One state vector U and its JSON-able description `info` (parameters, mesh, what it is)
+    as an .npz (keys U and info), atomically; load_state reads it back."""
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+    with os.fdopen(fd, "wb") as f:
+        np.savez(f, U=np.asarray(U, dtype=float), info=np.array(json.dumps(_plain(info))))
+    os.replace(tmp, path)
+    return path
+
+
+def load_state(path):
+    """(U, info) of a save_state file."""
+    with np.load(os.fspath(path), allow_pickle=False) as f:
+        return f["U"], json.loads(str(f["info"]))

@@ -103,7 +103,9 @@ def step_parameters(model, U, par0, par1, dt=0.25, dt_min=1e-4, max_steps=200, l
         t, U, last, steps = t + h, res.x, res, steps + 1
         lu = res.factorization if res.factorization is not None else factorize(model.jacobian(U, None, at(t)))
         if log:
-            log(f"  t = {t:.4f}  {', '.join(f'{k} = {getattr(at(t), k):.6g}' for k in dpar(t))}"
+            # where the path is against its end: t of 1 and each parameter against its target
+            log(f"  parameter path step {steps}: t = {t:.4f} of 1, "
+                f"{', '.join(f'{k} = {getattr(at(t), k):.6g} (target {getattr(par1, k):g})' for k in dpar(t))}"
                 f"  ({res.iterations} Newton iterations)")
         dt = min(2 * h, 0.5) if res.iterations <= 3 else (h if res.iterations <= 5 else h / 2)
     return U, last, steps

@@ -1,12 +1,18 @@
 """The result of a continuation run as plain data, saved atomically after every point.
 
-File format: one .npz holding the numeric columns, the stored states/tangents, array data
-of the special points, the resume state (last point, its tangent, the next step size) and
-a JSON string "meta" (settings, stop reason, statistics, special points' scalar data).
-It is written to a temporary file and moved over the old one with os.replace, so the file
-on disk is always a complete branch, whatever interrupts the run. Each save rewrites the
-stored states, so its cost grows with their number: for large states keep store_states at
-"special" (the default) or every k-th point.
+File format: one .npz holding the numeric columns, array data of the special points, the
+resume state (last point, its tangent, the next step size) and a JSON string "meta"
+(settings, stop reason, statistics, special points' scalar data).  It is written to a
+temporary file and moved over the old one with os.replace, so the file on disk is always a
+complete branch, whatever interrupts the run.
+
+The states and tangents kept at branch points (store_states "all" or every k-th) go to an
+append-only file beside it, PATH.states: a save appends the ones not yet written, so a run
+of N points writes O(N) bytes, not O(N^2) (a 200-point medium Hopf curve would rewrite
+280 MB at its last point).  The .npz records how many bytes of PATH.states are valid and
+where each state lies; bytes past that (an append cut short by a kill) are ignored and cut
+at the next save.  Move or copy the two files together.  Format 1 (before PATH.states: the
+states inside the .npz) is still read.
 """
 from __future__ import annotations
 
@@ -18,7 +24,11 @@ import numpy as np
 
 __all__ = ["Branch", "SpecialPoint"]
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+READABLE_FORMATS = (1, 2)
+SIDECAR = ".states"      # PATH + SIDECAR: the append-only states file of branch file PATH
+_TABLES = ("states", "tangents")
+_DTYPES = (np.float64, np.complex128)
 
 
 @dataclass
@@ -62,6 +72,9 @@ class Branch:
     stop_reason: str = "running"
     statistics: dict = field(default_factory=dict)
     resume: dict = field(default_factory=dict)
+    # what this object last wrote to (or read from) a PATH.states file: {"file": it, "bytes":
+    # valid length, "entries": [[table, index, offset, size, dtype], ...]}; a save to PATH appends
+    _sidecar: dict | None = field(default=None, repr=False, compare=False)
 
     def __len__(self):
         return len(self.params)
@@ -110,11 +123,9 @@ class Branch:
                   "tangent_params": np.asarray(self.tangent_params, dtype=float)}
         for i, name in enumerate(sorted(self.observables)):
             arrays[f"observable_{i}"] = self.observable(name)
-        for key, table in (("states", self.states), ("tangents", self.tangents)):
-            indices = sorted(table)
-            arrays[f"{key}_index"] = np.asarray(indices, dtype=np.int64)
-            if indices:
-                arrays[key] = np.stack([table[i] for i in indices])
+        sidecar = self._append_states(path)
+        if sidecar is not None:
+            arrays["sidecar_entries"] = np.asarray(sidecar["entries"], dtype=np.int64).reshape(-1, 5)
         special_meta = []
         for i, sp in enumerate(self.special_points):
             scalars = {}
@@ -140,7 +151,9 @@ class Branch:
                     settings=self.settings, stop_reason=self.stop_reason,
                     statistics=self.statistics, special_points=special_meta,
                     resume=resume_scalars, resume_arrays=[k for k, v in self.resume.items()
-                                                          if isinstance(v, np.ndarray)])
+                                                          if isinstance(v, np.ndarray)],
+                    sidecar=None if sidecar is None else {"file": os.path.basename(path) + SIDECAR,
+                                                          "bytes": sidecar["bytes"]})
         arrays["meta"] = np.array(json.dumps(meta, default=_json_default))
         directory = os.path.dirname(os.path.abspath(path))
         os.makedirs(directory, exist_ok=True)
@@ -149,12 +162,40 @@ class Branch:
             np.savez(f, **arrays)
         os.replace(tmp, path)
 
+    def _append_states(self, path):
+        """Append the states and tangents not yet in PATH.states to it (after cutting it to
+        its last valid length); returns the sidecar record, or None with nothing to store."""
+        wanted = [(t, i) for t, table in enumerate((self.states, self.tangents)) for i in sorted(table)]
+        if not wanted:
+            return None
+        side = os.path.abspath(path) + SIDECAR
+        known = self._sidecar if self._sidecar and self._sidecar["file"] == side else None
+        if known is None or not os.path.exists(side):
+            known = {"file": side, "bytes": 0, "entries": []}       # a new file: every state
+        written = {(e[0], e[1]) for e in known["entries"]}
+        offset, keep = known["bytes"], set(wanted)
+        entries = [e for e in known["entries"] if (e[0], e[1]) in keep]
+        with open(side, "r+b" if offset else "wb") as f:
+            f.truncate(offset)
+            f.seek(offset)
+            for t, i in wanted:
+                if (t, i) in written:
+                    continue
+                a = np.asarray((self.states, self.tangents)[t][i])
+                kind = 1 if np.iscomplexobj(a) else 0
+                a = np.ascontiguousarray(a, dtype=_DTYPES[kind])
+                f.write(a.tobytes())
+                entries.append([t, i, offset, a.size, kind])
+                offset += a.nbytes
+        self._sidecar = {"file": side, "bytes": offset, "entries": entries}
+        return self._sidecar
+
     @classmethod
     def load(cls, path) -> "Branch":
         with np.load(os.fspath(path), allow_pickle=False) as f:
             data = {k: f[k] for k in f.files}
         meta = json.loads(str(data["meta"]))
-        if meta.get("format_version") != FORMAT_VERSION:
+        if meta.get("format_version") not in READABLE_FORMATS:
             raise ValueError(f"{path}: unknown branch format {meta.get('format_version')!r}")
         b = cls(params=data["params"].tolist(), step_sizes=data["step_sizes"].tolist(),
                 newton_iterations=data["newton_iterations"].tolist(),
@@ -163,9 +204,12 @@ class Branch:
                 statistics=meta["statistics"])
         b.observables = {name: data[f"observable_{i}"].tolist()
                          for i, name in enumerate(meta["observable_names"])}
-        for key in ("states", "tangents"):
-            indices = data[f"{key}_index"].tolist()
-            setattr(b, key, {i: data[key][j] for j, i in enumerate(indices)})
+        if meta["format_version"] == 1:
+            for key in _TABLES:
+                indices = data[f"{key}_index"].tolist()
+                setattr(b, key, {i: data[key][j] for j, i in enumerate(indices)})
+        elif meta.get("sidecar"):
+            b._read_states(os.fspath(path), meta["sidecar"], data["sidecar_entries"])
         for i, m in enumerate(meta["special_points"]):
             extra = {k: data[f"special_{i}_data_{k}"] for k in m["array_keys"]}
             b.special_points.append(SpecialPoint(
@@ -175,6 +219,21 @@ class Branch:
         b.resume = dict(meta["resume"])
         b.resume.update({k: data[f"resume_{k}"] for k in meta["resume_arrays"]})
         return b
+
+    def _read_states(self, path, sidecar, entries):
+        side = os.path.join(os.path.dirname(os.path.abspath(path)), sidecar["file"])
+        size = os.path.getsize(side) if os.path.exists(side) else -1
+        if size < sidecar["bytes"]:
+            raise ValueError(f"{path}: its states file {side} is "
+                             + ("missing" if size < 0 else f"cut short ({size} of {sidecar['bytes']} bytes)")
+                             + " (move or copy a branch file together with its .states file)")
+        with open(side, "rb") as f:
+            for t, i, offset, n, kind in entries.tolist():
+                f.seek(offset)
+                getattr(self, _TABLES[t])[i] = np.fromfile(f, dtype=_DTYPES[kind], count=n)
+        # a later save to the same path appends after the valid bytes (a copy of the .npz
+        # alone reads its original's states file and writes a states file of its own)
+        self._sidecar = {"file": side, "bytes": sidecar["bytes"], "entries": entries.tolist()}
 
 
 def _json_default(value):

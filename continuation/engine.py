@@ -27,7 +27,7 @@ from .branch import Branch, SpecialPoint
 from .bordering import JacobianFactorization
 from .corrector import (arclength_constraint, arclength_inner, arclength_norm,
                         correct, correct_chord, natural_constraint, refined_tangent, tangent_from)
-from .events import BoundEvent, Event, FoldEvent, locate_zero
+from .events import BoundEvent, Event, FoldEvent, hidden_fold_pair, locate_zero
 from .fold import refine_fold
 from .parameters import ContinuationParameters
 from .problem import EngineProblem, Tangent
@@ -254,6 +254,14 @@ class _Run:
             self.stats["angle_rejections"] += 1
             return None, (f"tangent turned by {math.degrees(angle):.1f} deg > max_tangent_angle"
                           f" at ds = {ds:.3g} (possible branch jump)")
+        if prm.detect_folds and prm.method == "arclength" and ds > prm.ds_min:
+            # two folds close together (near a cusp) leave dp/ds with the same sign at both
+            # ends, so the fold event cannot see them; the step's Hermite profile of p can
+            h = arclength_norm(problem, prm.theta, c.u - a.u, c.p - a.p)
+            if h > 0 and hidden_fold_pair(a.tangent.p, tangent.p, (c.p - a.p) / h) is not None:
+                self.stats["fold_pair_refinements"] = self.stats.get("fold_pair_refinements", 0) + 1
+                return None, (f"dp/ds turns twice inside the step at ds = {ds:.3g} (a fold pair "
+                              f"stepped over): refined")
         end = _Point(c.u, c.p, tangent, problem.observables(c.u, c.p), c.iterations,
                      c.contraction)
         return _Step(a, end, constraint, ds, angle, end_factorization, self.factorization), ""

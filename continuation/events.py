@@ -51,6 +51,27 @@ class FoldEvent(Event):
         super().__init__("fold", lambda u, p, tangent: tangent.p, tolerance)
 
 
+def hidden_fold_pair(dp0, dp1, mean_slope):
+    """Does dp/ds change sign twice inside a step whose ends have the same sign?
+
+    dp0, dp1: the parameter components of the unit tangents at the step's ends, mean_slope:
+    (p1 - p0) / h over its chord length h.  These fix the cubic Hermite interpolant of p(s)
+    on the step, exact where p(s) is a cubic, as it is next to a cusp (two folds close
+    together); its derivative q(sigma), sigma = s / h in [0, 1], is the quadratic
+        q = dp0 + (6 m - 4 dp0 - 2 dp1) sigma + (3 dp0 + 3 dp1 - 6 m) sigma^2.
+    Returns sigma of its extremum when that lies inside the step with the other sign (a fold
+    pair the step may have stepped over: refine it), else None."""
+    if dp0 * dp1 <= 0:
+        return None                           # a sign change: the fold event sees it
+    b = 6 * mean_slope - 4 * dp0 - 2 * dp1
+    c = 3 * dp0 + 3 * dp1 - 6 * mean_slope
+    if c == 0 or not 0 < -b / (2 * c) < 1:
+        return None
+    sigma = -b / (2 * c)
+    q = dp0 + b * sigma + c * sigma**2
+    return sigma if q * dp0 < 0 else None
+
+
 class BoundEvent(Event):
     """Leaving an interval: g = value - hi (or lo - value) turns positive; ends the run."""
 

@@ -72,7 +72,8 @@ def available_backends():
     return (["pardiso"] if _MKL is not None else []) + ["superlu"]
 
 
-def _default_backend():
+def default_backend():
+    """The LU backend factorize uses without one named: BIFURC_LU, else PARDISO where MKL loads."""
     return os.environ.get("BIFURC_LU", "pardiso" if _MKL is not None else "superlu")
 
 
@@ -320,7 +321,7 @@ def factorize(A, backend=None, rtol=1e-10) -> Factorization:
     the environment variable BIFURC_LU overrides the default.
     rtol: largest accepted backward error of a solve before the SuperLU fallback.
     """
-    backend = backend or _default_backend()
+    backend = backend or default_backend()
     if backend not in _BACKENDS:
         raise ValueError(f"backend must be one of {sorted(_BACKENDS)}, got {backend!r}")
     if backend == "pardiso" and _MKL is None:

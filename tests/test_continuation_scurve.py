@@ -112,3 +112,35 @@ def test_max_steps_stops_and_step_adapts():
     assert branch.step_sizes[0] == 0.0 and branch.step_sizes[1] == pytest.approx(0.05)
     # Newton converges in <= 3 iterations here, so the step never shrinks.
     assert np.all(np.diff(branch.step_sizes[1:]) >= 0) and branch.step_sizes[-1] > 0.05
+
+
+@pytest.mark.parametrize("eps", [1e-2, 1e-3])
+def test_a_fold_pair_inside_one_step_is_refined_and_located(eps):
+    """u^3 - eps u - p = 0 folds at p = -+2 (eps/3)^(3/2), 2.2e-3 and 7.0e-5 apart for eps 1e-2,
+    1e-3: a step of 0.3 crosses both, with dp/ds > 0 at its ends, so the sign-change event
+    alone sees neither.  The step's Hermite profile of p(s) (events.hidden_fold_pair) turns
+    twice: the step is refined and both folds are located to 1e-10."""
+    pb = FunctionProblem(lambda u, p: u**3 - eps * u - p, lambda u, p: 3 * u**2 - eps,
+                         lambda u, p: -np.ones(1), second_derivative=lambda u, p, du, dp: (6 * u * du, np.zeros(1)))
+    branch = continuation(pb, np.array([-1.0]), -1.0 + eps, PARAMS.replace(ds=0.3, ds_max=0.3))
+    p_fold = 2 * (eps / 3) ** 1.5
+    assert [f.param for f in branch.folds] == pytest.approx([p_fold, -p_fold], abs=1e-10)
+    assert all(f.data["converged"] for f in branch.folds)
+    assert branch.statistics["fold_pair_refinements"] >= 1
+    assert branch.p[-1] == pytest.approx(1.0)
+
+
+def test_hidden_fold_pair_is_exact_for_a_cubic_profile():
+    """p(s) = s^3 - a s on [s0, s0 + h]: the pair at s = +-sqrt(a/3) is seen exactly when it
+    lies inside the step, never when the step's dp/ds changes sign (the event's case) or
+    when p(s) is monotone on it."""
+    from continuation.events import hidden_fold_pair
+
+    def ask(a, s0, h):
+        dp = lambda s: 3 * s**2 - a
+        return hidden_fold_pair(dp(s0), dp(s0 + h), ((s0 + h)**3 - a * (s0 + h) - s0**3 + a * s0) / h)
+    assert ask(0.03, -0.5, 1.0) == pytest.approx(0.5)        # extremum at s = 0
+    assert ask(0.03, -0.2, 1.0) == pytest.approx(0.2)
+    assert ask(-0.03, -0.5, 1.0) is None                     # monotone: no folds
+    assert ask(0.03, 0.2, 1.0) is None                       # the pair lies before the step
+    assert ask(0.03, -0.05, 1.0) is None                     # one fold inside: a sign change

@@ -190,3 +190,75 @@ def test_interrupted_start_and_missing_methods():
     from continuation import ContinuationError
     with pytest.raises(ContinuationError, match="did not converge"):
         continuation(bad_start, np.array([0.3]), 0.0)
+
+
+def _grow(path, n_points, size, rng):
+    """A branch of n_points, each with a state and tangent of `size`, saved after every point
+    as the engine does; returns (npz bytes, states-file bytes) after each save."""
+    b, sizes = Branch(), []
+    for i in range(n_points):
+        b.add_point(0.1 * i, {"x": float(i)}, 0.1, 2, 1.0, state=rng.standard_normal(size),
+                    tangent=rng.standard_normal(size))
+        b.resume = {"u": b.states[i], "p": 0.1 * i}
+        b.save(path)
+        sizes.append((path.stat().st_size, path.with_name(path.name + ".states").stat().st_size))
+    return b, sizes
+
+
+def test_a_branch_that_stores_every_state_writes_each_state_once(tmp_path):
+    """A branch storing every state used to rewrite all of them after each point: O(N^2) I/O
+    (a 200-point medium Hopf curve, 174k unknowns a point, would write 28 GB in all).  The
+    states now go to the append-only PATH.states: each save appends exactly the new point's
+    state and tangent, and the .npz grows by a few bytes a point (the columns, the states'
+    offsets)."""
+    path, size, n = tmp_path / "b.npz", 5000, 200
+    b, sizes = _grow(path, n, size, np.random.default_rng(1))
+    grow_npz = np.diff([s[0] for s in sizes])
+    grow_states = np.diff([s[1] for s in sizes])
+    assert np.all(grow_states == 2 * size * 8)                 # one state and one tangent
+    assert grow_npz.max() < 200                                 # bytes a point, not a state
+    assert sizes[-1][0] < 0.01 * sizes[-1][1]
+    loaded = Branch.load(path)
+    assert sorted(loaded.states) == list(range(n)) and sorted(loaded.tangents) == list(range(n))
+    for i in (0, 99, 199):
+        np.testing.assert_array_equal(loaded.states[i], b.states[i])
+        np.testing.assert_array_equal(loaded.tangents[i], b.tangents[i])
+
+
+def test_an_append_cut_short_is_ignored_and_a_missing_states_file_named(tmp_path):
+    """A kill during the append leaves bytes past the length the .npz records: the branch
+    loads as saved, and the next save cuts them off and appends after the valid ones.  A
+    .npz without its states file says so by name."""
+    path = tmp_path / "b.npz"
+    rng = np.random.default_rng(2)
+    b, _ = _grow(path, 5, 100, rng)
+    states = tmp_path / "b.npz.states"
+    valid = states.stat().st_size
+    with open(states, "ab") as f:
+        f.write(b"half a state")
+    loaded = Branch.load(path)
+    assert sorted(loaded.states) == list(range(5))
+    loaded.add_point(0.5, {"x": 5.0}, 0.1, 2, 1.0, state=np.full(100, 7.0), tangent=np.zeros(100))
+    loaded.save(path)
+    assert states.stat().st_size == valid + 2 * 100 * 8
+    again = Branch.load(path)
+    np.testing.assert_array_equal(again.states[5], np.full(100, 7.0))
+    np.testing.assert_array_equal(again.states[3], b.states[3])
+    states.unlink()
+    with pytest.raises(ValueError, match="states file .*b.npz.states is missing"):
+        Branch.load(path)
+
+
+def test_a_format_1_branch_file_is_still_read(tmp_path):
+    """Files written before PATH.states (format 1: the states inside the .npz) load as they were."""
+    import json
+    path = tmp_path / "old.npz"
+    meta = dict(format_version=1, observable_names=["x"], settings={}, stop_reason="done",
+                statistics={}, special_points=[], resume={"p": 0.1}, resume_arrays=[])
+    np.savez(path, params=np.array([0.0, 0.1]), step_sizes=np.array([0.0, 0.1]),
+             newton_iterations=np.array([0, 2]), tangent_params=np.array([1.0, 1.0]),
+             observable_0=np.array([0.0, 1.0]), states_index=np.array([1]), states=np.ones((1, 3)),
+             tangents_index=np.array([], dtype=np.int64), meta=np.array(json.dumps(meta)))
+    b = Branch.load(path)
+    assert b.params == [0.0, 0.1] and list(b.states) == [1] and b.tangents == {}
+    np.testing.assert_array_equal(b.states[1], np.ones(3))

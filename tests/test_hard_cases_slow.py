@@ -253,6 +253,9 @@ def test_soft_wall_no_state_at_re100_without_external_pressure(coarse):
     assert found["stopped_at"] == pytest.approx(110.74581309, abs=1e-8)
     assert 100.0 < found["stopped_at"] < min(found["folds"])     # below the first fold, above the target
     assert 3.2 < found["y_max"] < 3.4
+    U, at = err.value.last_state         # what the path reached, for the commands to save
+    assert at.re == pytest.approx(110.74581309, abs=1e-8) and at.c_lambda == 10
+    assert abs(smallest_area_ratio(coarse.model, U)) < 1e-10     # the event located to 1e-12
 
 
 def test_soft_wall_high_external_pressure_past_its_limit_points_in_p_e(coarse):

@@ -327,6 +327,8 @@ def test_hopf_start_keeps_its_first_orbit_when_the_second_fails(tmp_path, monkey
     assert abs(meta["map_hopf"]["re"] - 430.273) < 0.01 and meta["map_hopf"]["from_re"] == 429.9
     assert len(meta["map_hopf"]["evaluations"]) <= 4
     assert json.loads(js.read_text())["orbits"][0]["T"] == T
+    assert meta["criticality"] == {"reliable_from_steps": 40, "reliable": True}
+    assert "warning: --steps" not in captured.err
     code = main(["orbit", "--re", "429.9", "--c-lambda", "100", "--from-orbit", str(out), "--steps", "40",
                  "--grow-to", "0.1"])
     assert code == 2 and "Hopf start of" in capsys.readouterr().err

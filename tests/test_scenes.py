@@ -123,6 +123,30 @@ def test_the_plan_follows_the_results(tmp_path):
     assert all(a[k] != c[k] for k in a)
 
 
+def test_the_key_holds_the_lu_backend_and_the_package_versions_not_the_threads(tmp_path, monkeypatch):
+    """The store key used to ignore BIFURC_LU and every package version: a result from
+    SuperLU or another scikit-fem (another dof numbering of the stored states) was taken
+    for the current one.  Both are in the key now; the thread count is not (a run is
+    bitwise repeatable per count, and counts agree to the tolerances, bifurc.scenes)."""
+    import bifurc.scenes as scenes
+    from importlib.metadata import version
+    env = scenes.environment()
+    assert env["versions"]["scikit-fem"] == version("scikit-fem") and env["lu"] in ("pardiso", "superlu")
+    assert set(env["versions"]) == set(scenes.KEY_PACKAGES)
+    base = {st.name: st.key for st in plan(_scene(), tmp_path)}
+    monkeypatch.setenv("OMP_NUM_THREADS", "7")
+    monkeypatch.setenv("MKL_NUM_THREADS", "7")
+    assert {st.name: st.key for st in plan(_scene(), tmp_path)} == base
+    other = "superlu" if env["lu"] == "pardiso" else "pardiso"
+    monkeypatch.setenv("BIFURC_LU", other)
+    lu = {st.name: st.key for st in plan(_scene(), tmp_path)}
+    assert all(lu[k] != base[k] for k in base)
+    monkeypatch.delenv("BIFURC_LU")
+    newer = {**env, "versions": {**env["versions"], "scikit-fem": "99.0"}}
+    monkeypatch.setattr(scenes, "environment", lambda: newer)
+    assert all(v != base[k] for k, v in {st.name: st.key for st in plan(_scene(), tmp_path)}.items())
+
+
 def test_dry_run_prints_the_plan_and_computes_nothing(tmp_path, capsys):
     path = tmp_path / "tiny.toml"
     path.write_text('[scene]\nname = "tiny"\nresults = ["steady", "branch", "folds", "figures"]\n'
@@ -224,7 +248,7 @@ def test_run_command_writes_the_outputs(first_run, tmp_path, capsys):
     assert "ran: none; skipped (stored): steady, branch, folds, figures" in text
     assert {p.name for p in out.iterdir()} == {"steady.json", "branch.json", "folds.json",
                                                "figures.json", "walls.png", "diagram.png", "tables.md",
-                                               "states.npz", "branch.npz"}
+                                               "states.npz", "branch.npz", "branch.npz.states"}
     assert main(["plot", str(out / "branch.npz"), "--out", str(tmp_path / "b.png")]) == 0
     record = json.loads((tmp_path / "r.json").read_text())
     assert [s["action"] for s in record["stages"]] == ["reused"] * 4
