@@ -170,7 +170,8 @@ def branch_summary(branch: Branch):
         entry = {"kind": sp.kind, param: sp.param, **fixed,
                  **{k: sp.observables.get(k) for k in ("y_min", "y_max", "p_mid", "P")}}
         for key in ("method", "converged", "iterations", "factorizations", "omega", "period", "branch",
-                    "mu_real", "stability", "evaluations"):
+                    "mu_real", "stability", "evaluations", "l1", "c1", "law", "criticality",
+                    "lyapunov_error"):
             if key in sp.data:
                 entry[key] = sp.data[key]
         if sp.kind == "fold":

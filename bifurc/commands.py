@@ -415,6 +415,8 @@ def run_branch(args):
     for sp in summary["special_points"]:
         extra = (f"  omega = {sp['omega']:.6f}  period = {sp['period']:.4f}  |Re mu| = "
                  f"{abs(sp['mu_real']):.1e}  stability {sp['stability']} ({sp['branch']} branch)"
+                 + (f"  l1 = {sp['l1']:+.4g} ({sp['criticality']}; cycles Re - Re_H = "
+                    f"{sp['law']:+.4g} A^2)" if "l1" in sp else "")
                  if sp["kind"] == "hopf" else "")
         print(f"  {sp['kind']:5s} {param} = {sp[param]:.6f}  y_min = {sp['y_min']:.6f}  "
               f"y_max = {sp['y_max']:.6f}  p_mid = {sp['p_mid']:.6f}{extra}")

@@ -50,6 +50,20 @@ def _upper_half(sp):
     return mu[keep], sp.eigenvectors[:, keep]
 
 
+
+def lyapunov_data(problem, u, p, omega, phi):
+    """{l1, c1, law, criticality} of the Hopf point (continuation.normalform; two LUs), or
+    {lyapunov_error} when the problem has no second derivatives or the solve fails: the
+    located point is kept either way."""
+    if not hasattr(problem, "second_derivative"):
+        return {"lyapunov_error": "the problem has no second_derivative"}
+    from continuation.normalform import first_lyapunov
+    try:
+        nf = first_lyapunov(problem, u, p, omega, q=phi)
+    except (RuntimeError, ArithmeticError, np.linalg.LinAlgError, ValueError) as err:
+        return {"lyapunov_error": f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"}
+    return {"l1": nf.l1, "c1": [nf.c1.real, nf.c1.imag], "law": nf.law, "criticality": nf.criticality}
+
 class FixedSecondParameter:
     """A one-parameter problem (residual(u, p), jacobian, dparam(u, p), mass) seen as a
     two-parameter one (continuation.twoparam) whose second parameter does nothing, so that
@@ -303,6 +317,7 @@ class CrossingMonitor:
             data.update(omega=float(mu.imag), period=2 * np.pi / float(mu.imag),
                         eigenvector_real=np.ascontiguousarray(phi.real),
                         eigenvector_imag=np.ascontiguousarray(phi.imag))
+            data.update(lyapunov_data(problem, u, p, float(mu.imag), phi))
         observables = problem.observables(u, p) if hasattr(problem, "observables") else {}
         return SpecialPoint(kind, name, float(p), len(branch) - 2, float(sigma), observables,
                             float("nan"), np.array(u), data), ""

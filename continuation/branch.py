@@ -11,7 +11,7 @@ append-only file beside it, PATH.states: a save appends the ones not yet written
 of N points writes O(N) bytes, not O(N^2) (a 200-point medium Hopf curve would rewrite
 280 MB at its last point).  The .npz records how many bytes of PATH.states are valid and
 where each state lies; bytes past that (an append cut short by a kill) are ignored and cut
-at the next save.  Move or copy the two files together.  Format 1 (before PATH.states: the
+at the next save.  Move, rename or copy the two files together (PATH and PATH.states).  Format 1 (before PATH.states: the
 states inside the .npz) is still read.
 """
 from __future__ import annotations
@@ -221,7 +221,7 @@ class Branch:
         return b
 
     def _read_states(self, path, sidecar, entries):
-        side = os.path.join(os.path.dirname(os.path.abspath(path)), sidecar["file"])
+        side = os.path.abspath(path) + SIDECAR      # beside the .npz, whatever it is named now
         size = os.path.getsize(side) if os.path.exists(side) else -1
         if size < sidecar["bytes"]:
             raise ValueError(f"{path}: its states file {side} is "
@@ -231,8 +231,7 @@ class Branch:
             for t, i, offset, n, kind in entries.tolist():
                 f.seek(offset)
                 getattr(self, _TABLES[t])[i] = np.fromfile(f, dtype=_DTYPES[kind], count=n)
-        # a later save to the same path appends after the valid bytes (a copy of the .npz
-        # alone reads its original's states file and writes a states file of its own)
+        # a later save to the same path appends after the valid bytes
         self._sidecar = {"file": side, "bytes": sidecar["bytes"], "entries": entries.tolist()}
 
 

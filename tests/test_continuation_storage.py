@@ -139,9 +139,10 @@ def test_resume_after_a_hard_kill_gives_the_uninterrupted_branch(tmp_path):
     reference = continuation(problem, u0, p0, params(), events=[mid_event()])
     path, killed = tmp_path / "run.npz", tmp_path / "killed.npz"
 
-    def snapshot(branch):               # the file as a SIGKILL after 18 points leaves it
+    def snapshot(branch):               # the files as a SIGKILL after 18 points leaves them
         if len(branch) == 18:
             shutil.copy(path, killed)
+            shutil.copy(f"{path}.states", f"{killed}.states")
     continuation(problem, u0, p0, params(path), events=[mid_event()], callback=snapshot)
     partial = Branch.load(killed)
     assert partial.stop_reason == "running" and 0 < len(partial) <= 18

@@ -82,3 +82,21 @@ def test_the_hopf_point_between_two_targets_is_found(coarse, tmp_path):
     counts = [p["unstable_count"] for p in s["points"]]
     assert counts[0] == 6 and counts[-1] == 8
     assert "strip |Re mu| <= 0.05" in s["statistics"]["eigen_band"]
+
+
+# The cycles' law Re - Re_0 = a A^2 of the coarse first Hopf point from the orbit solver
+# (`bifurc orbit --re 429.9 --c-lambda 100 --branch lower --from-hopf --steps N --amplitude
+# 0.05`: cycles at A = 0.05 and 0.025 of the N-step BDF2 period map; README, criticality
+# study): a = -0.44, 6.64, 8.14, 8.328 at N = 20, 40, 80, 160.
+CYCLES_LAW_N160 = 8.328
+
+
+def test_first_lyapunov_coefficient_of_the_first_hopf_point(across_first_hopf):
+    """The normal form at the located point (continuation.normalform): l1 < 0, supercritical,
+    and the law of the small cycles it predicts, a = p2 / 4 in the orbit solver's amplitude
+    A, against the cycles of the period map: 8.3185 against 8.328 at N = 160 (what is left,
+    1.1e-3 relative, is the map's O(h^2) and the cycles' finite amplitude: N = 80 gave 8.14)."""
+    h = [sp for sp in branch_summary(across_first_hopf)["special_points"] if sp["kind"] == "hopf"][0]
+    assert h["criticality"] == "supercritical" and h["l1"] < 0
+    assert h["law"] == pytest.approx(CYCLES_LAW_N160, rel=5e-3)
+    assert h["l1"] == pytest.approx(-0.0857523, rel=1e-5)    # this code's value, for regressions
