@@ -52,7 +52,7 @@ def _upper_half(sp):
 
 
 def lyapunov_data(problem, u, p, omega, phi):
-    """{l1, c1, law, criticality} of the Hopf point (continuation.normalform; two LUs), or
+    """{l1, c1, law, criticality} of the Hopf point (continuation.normalform; four LUs), or
     {lyapunov_error} when the problem has no second derivatives or the solve fails: the
     located point is kept either way."""
     if not hasattr(problem, "second_derivative"):

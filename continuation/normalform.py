@@ -36,7 +36,8 @@ Derivatives: F''(a, b) = J_u[a] b with J_u[a] exact from problem.second_derivati
 step in the channel); F'''(a, a, b) = J_uu[a, a] b by central differences of those exact
 second derivatives (polarisation for complex directions), error O(h^2); B'(a)[b] from
 problem.mass_derivative (exact: the residual is linear in u'), B''(a, c)[b] by central
-differences of it.  Cost: two LUs (one complex, one real) and about 30 assemblies.
+differences of it.  Cost: four LUs (two complex bordered ones for the eigenvectors, one
+complex for h20, one real for h11 and u0') and about 30 assemblies.
 """
 from __future__ import annotations
 
@@ -119,9 +120,8 @@ class _Derivatives:
         t = self.h / max(float(np.max(np.abs(y))), 1e-300)
         return (self.dJ(x, t * y) - self.dJ(x, -t * y)) / (2 * t)
 
-    def F3(self, a, b, c):
-        """F'''(a, a, c) for complex a (b must be a), by the symmetric bilinear J_uu."""
-        assert b is a
+    def F3(self, a, c):
+        """F'''(a, a, c) for complex a, by the symmetric bilinear J_uu."""
         xr, xi = a.real, a.imag
         Jaa = self._J2(xr, xr) - self._J2(xi, xi) + 1j * (self._J2(xr, xi) + self._J2(xi, xr))
         return Jaa @ c
@@ -171,7 +171,7 @@ def first_lyapunov(problem, u, p, omega, q=None) -> HopfNormalForm:
     h20 = -problem.factorize((2j * omega * B + J).tocsc()).solve(r20)
     real_lu = problem.factorize(J.tocsc())
     h11 = -real_lu.solve(r11)
-    cubic = (d.F2(q, h11) + d.F2(qb, h20) + 0.5 * d.F3(q, q, qb)
+    cubic = (d.F2(q, h11) + d.F2(qb, h20) + 0.5 * d.F3(q, qb)
              + omega * (2j * d.B1(qb, h20) + 1j * d.B1(h11, q) - 1j * d.B1(h20, qb)
                         - 0.5j * d.B2(q, q, qb) + 1j * d.B2(q, qb, q)))
     c1 = -complex(w @ cubic)
