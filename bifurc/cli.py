@@ -4,7 +4,7 @@
     bifurc steady --re 200 --c-lambda 1600 [--p-e 1.95] [--law new] [--mesh coarse] [--json f]
     bifurc branch --c-lambda 1600 --re-start 190 --re-stop 215 [--mesh coarse] [--out b.npz]
     bifurc plot b.npz
-    bifurc stability --re 195 --c-lambda 1600 [--branch upper|intermediate|lower] [--nev 6]
+    bifurc stability --re 195 --c-lambda 1600 [--branch upper|intermediate|lower] [--nev 6] [--hopf]
     bifurc cycle --re 199 --c-lambda 1600 [--branch upper|lower] [--start perturb|hopf] [--dt 0.01]
                  [--periods N | --t-end T] [--out c.npz] [--resume c.npz]
     bifurc foldcurve --c-lambda-start 1600 --c-lambda-stop 4000 [--mesh coarse] [--json f]
@@ -116,6 +116,9 @@ def build_parser():
     p.add_argument("--branch", help="upper, intermediate or lower (default: the first branch met "
                    "from low Re)")
     p.add_argument("--show", type=int, default=12, help="eigenvalues printed (default 12; all in --json)")
+    p.add_argument("--hopf", action="store_true", help="locate the Hopf point of the complex pair "
+                   "nearest the axis (Newton on the Hopf system in Re from this state) and give "
+                   "its normal form: l1, criticality, the cycles' law (about six LUs more)")
     _eigen_args(p)
     _model_args(p)
     p.set_defaults(run=c.run_stability)

@@ -273,11 +273,52 @@ def run_stability(args):
             print(f"  resolution check on {check['rung']} ({check['dofs']} dofs): "
                   f"{row['mu'][0]:+.6f}{row['mu'][1]:+.6f}i -> {row['rung_mu'][0]:+.6f}"
                   f"{row['rung_mu'][1]:+.6f}i (d Re mu {row['d_real']:+.2e}, d Im mu {row['d_imag']:+.2e})")
+    if getattr(args, "hopf", False):
+        with failure_names(f"--hopf at {where}", saved):
+            record["hopf"] = nearest_hopf(ch, par, U, sp.eigenvalues)
+        _print_nearest_hopf(record["hopf"])
     if args.json:
         write_json(args.json, {"eigenvalues": sp.as_list(), "unstable_count": sp.unstable_count,
                                "stable": sp.stable, "band": sp.band, "backend": sp.backend,
                                "seconds": sp.seconds, **record, "resolution": resolution})
     return 0
+
+
+def nearest_hopf(ch, par, U, eigenvalues):
+    """The Hopf point of the complex pair nearest the axis, by Newton on the Hopf system in
+    Re from U (bifurc.resolution.relocate_hopf), with its normal form (crossings.lyapunov_data):
+    a JSON-ready dict, or {"lost": why}."""
+    from .crossings import lyapunov_data
+    from .problem import ChannelProblem
+    from .resolution import relocate_hopf
+    lam = np.asarray(eigenvalues, dtype=complex)
+    pairs = lam[lam.imag > 1e-6]
+    if pairs.size == 0:
+        return {"lost": "no complex eigenvalue in the band searched"}
+    mu = pairs[np.argmin(np.abs(pairs.real))]
+    h = relocate_hopf(ch, par, U, par.re, float(mu.imag), log=note)
+    if "lost" in h:
+        return {"from_eigenvalue": [float(mu.real), float(mu.imag)], **h}
+    at = par.replace(re=float(h["re"]))
+    form = lyapunov_data(ChannelProblem(ch, at, energy=False), h["u"], float(h["re"]),
+                         float(h["omega"]), h["phi"])
+    return {"from_eigenvalue": [float(mu.real), float(mu.imag)], "re": float(h["re"]),
+            "omega": float(h["omega"]), "newton_iterations": h["newton_iterations"], **form}
+
+
+def _print_nearest_hopf(h):
+    if "lost" in h:
+        print(f"  nearest Hopf point: not located ({h['lost']})")
+        return
+    mu = h["from_eigenvalue"]
+    text = (f"  nearest Hopf point (from {mu[0]:+.6f}{mu[1]:+.6f}i): Re = {h['re']:.6f}, "
+            f"omega = {h['omega']:.6f}")
+    if "l1" in h:
+        text += (f"; l1 = {h['l1']:.6e} ({h['criticality']}), cycles Re - Re_0 = "
+                 f"{h['law']:+.4g} A^2")
+    else:
+        text += f"; no normal form ({h.get('lyapunov_error')})"
+    print(text)
 
 
 def resolution_record(ch, what):

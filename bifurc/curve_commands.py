@@ -88,6 +88,12 @@ def add_curve_commands(sub):
     p.add_argument("--check-resolution", action="store_true", help="relocate the first, middle "
                    "and last point of every curve on the next mesh rung (every count x1.25) and "
                    "report the differences in Re and omega")
+    p.add_argument("--lyapunov", action="store_true", help="the first Lyapunov coefficient l1 "
+                   "at every curve point (four LUs more per point) and the generalised-Hopf "
+                   "(Bautin) points where it changes sign")
+    p.add_argument("--curve", type=int, default=None, help="with --resume: go on with curve K "
+                   "only (0, 1, ...; the others are reported as saved), e.g. to take the other "
+                   "direction first while one curve crawls")
     _model_options(p, trace_c_lambda=True)
     p.set_defaults(run=run_neutral)
 
@@ -113,7 +119,7 @@ _RUN_KEYS = {"foldcurve": ("c_lambda_start", "c_lambda_stop", "re_start", "re_st
                            "stop_at_cusp", "max_steps"),
              "neutral": ("c_lambda", "re_start", "re_stop", "branch", "c_lambda_range", "re_max",
                          "ds", "backend", "band", "nev", "max_steps", "zero_hopf",
-                         "zero_hopf_nev")}
+                         "zero_hopf_nev", "lyapunov")}
 _MODEL_KEYS = ("p_e", "law", "outlet", "wall_mass", "wall_damping", "mesh", "outside_range")
 
 
@@ -136,12 +142,14 @@ def _start_run(args, command, required):
         from .resume_check import refuse_contradictions
         # --check-resolution adds a report and changes no curve: it may be asked for on a
         # resumed (or finished) run, e.g. after the curves are done
-        refuse_contradictions(args, record["arguments"], free=("json", "check_resolution"),
+        refuse_contradictions(args, record["arguments"], free=("json", "check_resolution", "curve"),
                               normalize={"c_lambda_range": _range, "band": _band})
         for key, value in record["arguments"].items():
             setattr(args, key, value)
         args.out = args.resume
     else:
+        if getattr(args, "curve", None) is not None:
+            raise ParameterError("--curve K continues one curve of a run: it needs --resume FILE")
         missing = [k for k in required if getattr(args, k) is None]
         if missing:
             raise ParameterError(f"{command} needs " + ", ".join("--" + k.replace("_", "-") for k in missing)
@@ -192,12 +200,18 @@ def _report(result, kind, args):
             lowest = min(pts, key=lambda q: q["re"])
             print(f"  omega {min(omegas):.6f} - {max(omegas):.6f}; lowest Re {lowest['re']:.6f} "
                   f"at c_lambda {lowest['c_lambda']:.6g}")
+        if pts and "l1" in pts[0]:
+            l1 = [q["l1"] for q in pts]
+            print(f"  l1 {min(l1):.4e} - {max(l1):.4e} (first point {l1[0]:.6e}; "
+                  f"{'supercritical' if max(l1) < 0 else 'subcritical' if min(l1) > 0 else 'both'})")
     for sp in result["special_points"]:
         extra = f"  omega = {sp['omega']:.6f}" if "omega" in sp else ""
         if "omega2" in sp:
             extra += f" and {sp['omega2']:.6f} (curves {sp['curves'][0]}, {sp['curves'][1]})"
         if "real_eigenvalue" in sp:
             extra += f"  real eigenvalue {sp['real_eigenvalue']:.3e}"
+        if "l1" in sp:
+            extra += f"  l1 {sp['l1']:.3e}"
         print(f"  {sp['name']:12s} curve {sp['curve']}: c_lambda = {sp['c_lambda']:.6f}  "
               f"Re = {sp['re']:.6f}{extra}  {'located' if sp['converged'] else 'NOT converged'}")
     cost = {"accepted_points": result["accepted_points"], "lu": result["lu"],
@@ -214,7 +228,9 @@ def _finish(args, command, summary):
     from .curves import checkpoint_paths
     stem = args.out[:-5] if args.out.endswith(".json") else args.out
     _, curve_path = checkpoint_paths(stem)
-    summary = dict(command=command, finished=True,
+    # a run that went on with one curve (--curve) is finished only when every curve is
+    unfinished = [i for i, c in enumerate(summary["curves"]) if _open(c["stop_reason"])]
+    summary = dict(command=command, finished=not unfinished,
                    arguments={k: getattr(args, k) for k in _RUN_KEYS[command] + _MODEL_KEYS},
                    files=[curve_path(i) for i in range(len(summary["curves"]))], **summary)
     write_json(args.out, summary)
@@ -222,6 +238,11 @@ def _finish(args, command, summary):
         write_json(args.json, summary)
     print(f"curves file: {args.out}")
     return 0
+
+
+def _open(stop_reason):
+    """A curve that a resumed run would go on with (bifurc.curves._finished)."""
+    return stop_reason.startswith("interrupted") or stop_reason == "running"
 
 
 def run_foldcurve(args):
@@ -286,7 +307,8 @@ def run_neutral(args):
                             ds=args.ds, max_steps=_max_steps(args),
                             stability={"nev": args.nev, "band": band, "backend": backend},
                             callback=_progress("hopf"), log=lambda m: print(m, file=sys.stderr),
-                            checkpoint=stem, zero_hopf=zero_hopf)
+                            checkpoint=stem, zero_hopf=zero_hopf, only=args.curve,
+                            lyapunov=bool(getattr(args, "lyapunov", False)))
     print("Hopf points at c_lambda = %g: %s" % (args.c_lambda, ", ".join(
         f"Re = {r:.6f} (omega {w:.6f})" for r, w in result["hopf"]) or "none"))
     summary = _report(result, "hopf", args)

@@ -146,7 +146,7 @@ def curve_points(branch, kind):
     rows = []
     for i, c in enumerate(branch.params):
         row = {"re": branch.observables["p1"][i], "c_lambda": c}
-        for key in ("omega", "y_min", "p_mid"):
+        for key in ("omega", "l1", "y_min", "p_mid"):
             if key in branch.observables:
                 row[key] = branch.observables[key][i]
         rows.append(row)
@@ -162,6 +162,8 @@ def _special_rows(branch, curve_index):
                "converged": bool(sp.data.get("converged", False))}
         if "omega" in sp.observables:
             row["omega"] = sp.observables["omega"]
+        if "l1" in sp.observables:              # Hopf curves run with lyapunov=True
+            row["l1"] = float(sp.observables["l1"])
         if "real_eigenvalue" in sp.data:        # zero-Hopf on a Hopf curve (continuation.codim2)
             row["real_eigenvalue"] = float(sp.data["real_eigenvalue"])
         if "eigenvalues_near_axis" in sp.data:
@@ -338,7 +340,7 @@ def hopf_rows(result, c_lambda):
 def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
                    c_lambda_range=(10.0, 4000.0), re_max=1000.0, ds=5.0, max_steps=300,
                    stability=None, callback=None, log=None, trace_ds=1.0, u0=None,
-                   checkpoint=None, zero_hopf=None):
+                   checkpoint=None, zero_hopf=None, only=None, lyapunov=False):
     """Hopf points on the `label` branch at c_lambda (a stability trace re_start -> re_stop
     from the steady state on that branch, bifurc.crossings), each continued in (Re,
     c_lambda) both ways across c_lambda_range while Re stays in (0, re_max]. Returns a dict:
@@ -350,8 +352,12 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
     options (nev, backend, offset; {} for the defaults): each curve then gets the zero-Hopf
     event (a real eigenvalue through 0), at 1 real + 1 complex LU per test evaluation.
     Where two curves cross with different omegas, the double-Hopf point is located
-    (double_hopf_rows) and added to special_points."""
+    (double_hopf_rows) and added to special_points. only: with checkpoint, the index of the
+    one curve to compute or continue; the others are returned as saved (those not begun,
+    after it, are left out; one before it not begun is an error). lyapunov: l1 at every
+    curve point (observable "l1", four LUs more a point) and the Bautin points."""
     from continuation import continuation
+    from continuation.codim2 import saved_curve
     from .branches import continuation_parameters, steady_on_branch
     from .crossings import CrossingMonitor
     from .stability import SpectrumCache, finish_stability, stability_events
@@ -378,37 +384,47 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
     problem = ChannelTwoParameters(channel, base)
     callback = problem.counting(callback)
     curves, t_curves = [], time.perf_counter()
-    for h in hopfs:
-        for direction in (-1, 1):
-            if (direction < 0 and c_lambda <= lo) or (direction > 0 and c_lambda >= hi):
+    planned = [(h, direction) for h in hopfs for direction in (-1, 1)
+               if not ((direction < 0 and c_lambda <= lo) or (direction > 0 and c_lambda >= hi))]
+    if only is not None and not (checkpoint and 0 <= only < len(planned)):
+        raise ParameterError(f"curve must be one of 0..{len(planned) - 1} of a checkpointed run "
+                             f"(got {only!r})")
+    for h, direction in planned:
+        path = curve_path(len(curves))
+        done = _finished(path)
+        if only is not None and len(curves) != only:
+            if done is None:
+                if len(curves) < only:
+                    raise ParameterError(f"curve {only}: curve {len(curves)} was not begun "
+                                         "(run without --curve first)")
                 continue
-            path = curve_path(len(curves))
-            done = _finished(path)
-            spectrum = False if zero_hopf is None else NearAxisSpectrum(**zero_hopf)
-            weights = dict(p1_weight=1.0, omega_weight=1e4, state_weight=1e4, spectrum=spectrum,
-                           callback=callback)
-            try:
-                if done:
-                    branch = done
-                elif done is False:              # an interrupted curve goes on from its file
-                    u, re, c, extra = _resume_point(path, h.state.size)
-                    branch, _ = hopf_curve(problem, u, re, c, float(extra[0]), None,
-                                           resume=path, **weights)
-                else:
-                    # every state kept (one state per point, small beside an LU): where
-                    # two curves cross, the double-Hopf Newton starts from interpolated ones
-                    prm = _curve_parameters(lo, hi, direction, ds, max_steps, (1e-3, re_max),
-                                            path, store_states="all")
-                    branch, _ = hopf_curve(problem, h.state, h.param, float(c_lambda),
-                                           abs(h.data["omega"]), prm, **weights)
-            except Exception as exc:             # a numerical failure ends this curve only
-                branch = _failed(path, exc, log)
-            if spectrum:                             # the zero-Hopf test's share of the LUs
-                branch.statistics.update(spectrum_calls=spectrum.calls,
-                                         spectrum_factorizations=spectrum.factorizations,
-                                         spectrum_solves=spectrum.solves,
-                                         spectrum_seconds=spectrum.seconds)
-            curves.append(branch)
+            curves.append(done or saved_curve(path))
+            continue
+        spectrum = False if zero_hopf is None else NearAxisSpectrum(**zero_hopf)
+        weights = dict(p1_weight=1.0, omega_weight=1e4, state_weight=1e4, spectrum=spectrum,
+                       callback=callback, lyapunov=lyapunov)
+        try:
+            if done:
+                branch = done
+            elif done is False:              # an interrupted curve goes on from its file
+                u, re, c, extra = _resume_point(path, h.state.size)
+                branch, _ = hopf_curve(problem, u, re, c, float(extra[0]), None,
+                                       resume=path, **weights)
+            else:
+                # every state kept (one state per point, small beside an LU): where
+                # two curves cross, the double-Hopf Newton starts from interpolated ones
+                prm = _curve_parameters(lo, hi, direction, ds, max_steps, (1e-3, re_max),
+                                        path, store_states="all")
+                branch, _ = hopf_curve(problem, h.state, h.param, float(c_lambda),
+                                       abs(h.data["omega"]), prm, **weights)
+        except Exception as exc:             # a numerical failure ends this curve only
+            branch = _failed(path, exc, log)
+        if spectrum:                             # the zero-Hopf test's share of the LUs
+            branch.statistics.update(spectrum_calls=spectrum.calls,
+                                     spectrum_factorizations=spectrum.factorizations,
+                                     spectrum_solves=spectrum.solves,
+                                     spectrum_seconds=spectrum.seconds)
+        curves.append(branch)
     elapsed = time.perf_counter() - t_curves
     points = sum(b.statistics["accepted_steps"] for b in curves)
     lus = sum(b.statistics["lu_factorizations"] for b in curves)

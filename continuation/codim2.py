@@ -43,7 +43,7 @@ from .hopfcurve import HopfCurveProblem
 from .parameters import ContinuationParameters
 
 __all__ = ["fold_curve", "hopf_curve", "fold_curve_events", "hopf_curve_events",
-           "dense_spectrum", "DENSE_SPECTRUM_MAX"]
+           "dense_spectrum", "saved_curve", "DENSE_SPECTRUM_MAX"]
 
 DENSE_SPECTRUM_MAX = 400
 _INFINITE = 1e12          # |eigenvalue| above this: an infinite eigenvalue of a singular B
@@ -160,10 +160,14 @@ def fold_curve_events(curve: FoldCurveProblem, spectrum=None, tolerance=None):
 
 
 def hopf_curve_events(curve: HopfCurveProblem, spectrum=None, tolerance=None):
-    """bt (omega -> 0), zero_hopf (if a spectrum is available) and the turning points of a
-    Hopf curve."""
+    """bt (omega -> 0), bautin (l1 through 0, if curve.lyapunov), zero_hopf (if a spectrum
+    is available) and the turning points of a Hopf curve."""
     n = curve.n
     events = [_event("bt", "bt", lambda x, p2, t: x[n + 1], tolerance)]
+    if curve.lyapunov:
+        # generalised Hopf: the first Lyapunov coefficient changes sign (the criticality)
+        events.append(_event("bautin", "bautin", lambda x, p2, t: curve.normal_form(x, p2).l1,
+                             tolerance))
     spectrum = _spectrum_for(curve, spectrum)
     if spectrum is not None:
         events.append(_event("zero_hopf", "zero_hopf",
@@ -215,6 +219,15 @@ def _save_borders(curve, path, index, p2, lu):
     tmp = path + ".tmp.npz"
     np.savez(tmp, b=curve.b, c=curve.c, index=index, p=p2, lu=lu)
     os.replace(tmp, path)
+
+
+def saved_curve(path):
+    """A saved curve (finished or interrupted) as a Branch, with statistics
+    "lu_factorizations" (an interrupted file keeps its count in the side file)."""
+    from .branch import Branch
+    branch = Branch.load(path)
+    branch.statistics.setdefault("lu_factorizations", _saved_lu(borders_path(os.fspath(path))))
+    return branch
 
 
 def _saved_lu(path):
@@ -318,13 +331,13 @@ def fold_curve(problem, u, p1, p2, params=None, null_vector=None, adjoint_vector
 def hopf_curve(problem, u, p1, p2, omega, params=None, eigenvector=None,
                adjoint_eigenvector=None, p1_weight=1.0, omega_weight=1.0, state_weight=1.0,
                events=None, spectrum=None, callback=None, metadata=None, resume=None,
-               stop_after=()):
+               stop_after=(), lyapunov=False):
     """Continue the Hopf point (u, p1, omega) at p2 in (p1, p2); see fold_curve. The Branch
-    has observables p1 and omega; special points bt, zero_hopf (data real_eigenvalue:
-    the test at the point; zero_hopf_jump where a partial spectrum's test jumped through 0),
-    turning_point."""
+    has observables p1 and omega (and l1 with lyapunov=True); special points bt, bautin
+    (with lyapunov), zero_hopf (data real_eigenvalue: the test at the point; zero_hopf_jump
+    where a partial spectrum's test jumped through 0), turning_point."""
     curve = HopfCurveProblem(problem, u, p1, p2, omega, eigenvector, adjoint_eigenvector,
-                             p1_weight, omega_weight, state_weight)
+                             p1_weight, omega_weight, state_weight, lyapunov=lyapunov)
     events = hopf_curve_events(curve, spectrum) if events is None else list(events)
     events += _stops(events, stop_after)
     branch = _run(curve, curve.x0(u, p1, omega), p2, params, events, callback, metadata, resume)

@@ -48,10 +48,12 @@ class HopfCurveProblem(BorderedCurveBorders):
     (y^H (J - i omega B) = 0); without them they come from random borders (two extra LUs).
     p1_weight, omega_weight: arclength weights of p1 and omega (p2 has weight 1);
     state_weight: factor on the problem's inner_weights (see FoldCurveProblem).
+    lyapunov: the first Lyapunov coefficient at every point (observable "l1", from
+    normal_form: four LUs more per point), for the generalised-Hopf (Bautin) event.
     """
 
     def __init__(self, problem, u, p1, p2, omega, eigenvector=None, adjoint_eigenvector=None,
-                 p1_weight=1.0, omega_weight=1.0, state_weight=1.0):
+                 p1_weight=1.0, omega_weight=1.0, state_weight=1.0, lyapunov=False):
         u = np.asarray(u, dtype=float).ravel()
         for name, value in (("p1_weight", p1_weight), ("omega_weight", omega_weight),
                             ("state_weight", state_weight)):
@@ -66,6 +68,8 @@ class HopfCurveProblem(BorderedCurveBorders):
         self._cache = {}
         self._reference = None          # the last complex LU of a bordered M
         self.refined_points = 0         # points evaluated without a new complex LU
+        self.lyapunov = bool(lyapunov)
+        self._normal_form = (None, None)  # (key, HopfNormalForm) of the last point asked
         if eigenvector is None or adjoint_eigenvector is None:
             rng = np.random.default_rng(12345)
             self.c = rng.standard_normal(n) + 1j * rng.standard_normal(n)
@@ -167,7 +171,22 @@ class HopfCurveProblem(BorderedCurveBorders):
         u, p1, omega = self.split(x)
         obs = self.base.observables(u, np.array([p1, p2]))
         obs.update(p1=float(p1), omega=float(omega))
+        if self.lyapunov:
+            obs["l1"] = float(self.normal_form(x, p2).l1)
         return obs
+
+    def normal_form(self, x, p2):
+        """continuation.normalform.first_lyapunov at the curve point (x, p2), kept for the
+        last point (the observable and the Bautin event ask for the same one)."""
+        key = (np.asarray(x).tobytes(), float(p2))
+        if self._normal_form[0] != key:
+            from .normalform import first_lyapunov
+            n, omega = self.n, float(x[self.n + 1])
+            v, _ = self.eigenvectors(x, p2)      # (J - i omega B) v = 0
+            q = np.conj(v) if omega > 0 else v   # first_lyapunov's (J + i |omega| B) q = 0
+            form = first_lyapunov(self.base.at_p2(p2), x[:n], float(x[n]), abs(omega), q=q)
+            self._normal_form = (key, form)
+        return self._normal_form[1]
 
     def eigenvectors(self, x, p2):
         """(v, y): unit right eigenvector and left eigenvector (y^H (J - i omega B) = 0)."""

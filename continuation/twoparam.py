@@ -38,7 +38,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 __all__ = ["TwoParameterProblem", "ComplexSuperLU", "LowRankBorderedFactorization",
-           "COMPLEX_STEP", "BorderedCurveBorders"]
+           "COMPLEX_STEP", "BorderedCurveBorders", "SliceAtP2"]
 
 COMPLEX_STEP = 1e-30
 
@@ -134,6 +134,10 @@ class TwoParameterProblem:
     def factorize(self, A):
         self.lu_count += 1
         return self._factorize(A)
+
+    def at_p2(self, p2):
+        """The problem at fixed p2 as a one-parameter problem in p1 (SliceAtP2)."""
+        return SliceAtP2(self, p2)
 
     def weights(self):
         fn = getattr(self.problem, "inner_weights", None)
@@ -287,3 +291,39 @@ class BorderedCurveBorders:
         self.point(x, p2)
         self._reference = None
 
+
+
+class SliceAtP2:
+    """A TwoParameterProblem at fixed p2, as a one-parameter problem in p = p1: residual,
+    jacobian, mass, dparam, mass_derivative (zero for a constant B), second_derivative(u, p,
+    du, dp) -> (d/de J, d/de R_p1) and factorize (counted in the two-parameter problem's
+    lu_count). What continuation.normalform.first_lyapunov needs at a point of a Hopf curve."""
+
+    def __init__(self, base: TwoParameterProblem, p2):
+        self.base, self.p2 = base, float(p2)
+
+    def _p(self, p):
+        return np.array([float(p), self.p2])
+
+    def residual(self, u, p):
+        return self.base.residual(u, self._p(p))
+
+    def jacobian(self, u, p):
+        return self.base.jacobian(u, self._p(p))
+
+    def mass(self, u, p):
+        return self.base.mass(u, self._p(p))
+
+    def dparam(self, u, p):
+        return self.base.dparam(u, self._p(p), 0)
+
+    def mass_derivative(self, u, p, v):
+        K = self.base.mass_derivative(u, self._p(p), v)
+        return sp.csr_matrix((self.base.n, self.base.n)) if K is None else K
+
+    def second_derivative(self, u, p, du, dp):
+        dJ, dRp = self.base.second_derivative(u, self._p(p), du, (float(dp), 0.0))
+        return dJ, dRp[0]
+
+    def factorize(self, A):
+        return self.base.factorize(A)

@@ -1,4 +1,4 @@
-"""Damped Newton iteration with a backtracking line search and a readable history.
+"""Damped Newton iteration with an affine-covariant step control and a readable history.
 
 A failed solve raises NewtonError carrying the full iteration history (residual norms by
 block: momentum, no-slip, continuity, beam), so the user sees where and how it failed.
@@ -67,15 +67,22 @@ def newton(residual, jacobian, x0, *, tol=1e-9, max_iterations=25, blocks=None,
     absolute tol; ROW_FLOOR = 1e-16 sits 50 times above that floor, and below tol for every
     row with coefficients under tol / 1e-16 (all rows at the reference parameters).  The
     history still shows the unscaled norms.  Also converged when the Newton step is below step_tol (1 + max|x|):
-    the residual has then reached its round-off floor.  Line search: halve the step until |R|_2 decreases
-    (Armijo, down to min_step).  blocks: name -> row indices for the history table.
+    the residual has then reached its round-off floor.  blocks: name -> row indices for the history table.
+
+    Step control (line_search=True): halve the step t (down to min_step) until the natural
+    monotonicity test of Deuflhard holds, |dxb|_2 <= (1 - t/4) |dx|_2 with the simplified
+    Newton correction dxb = -J(x)^-1 R(x + t dx) (one more solve with the same LU). It is
+    invariant under scaling of the equations, unlike a decrease of |R|_2: with the fluid,
+    no-slip and beam rows of the channel on different scales, that test refused the full
+    step where plain Newton converges in 3-9 iterations (coarse, c_lambda 1600, from the
+    upper state at Re 202.0 or 192.21 to Re 202.2; found by the pyoomph cross-check) and then
+    crept at t = 1/64 with a growing residual.
     """
     x = np.array(x0, dtype=float, copy=True)
     res = NewtonResult(x=x, converged=False, iterations=0, residual=np.inf)
     t = time.perf_counter()
     R = residual(x)
     res.assembly_seconds += time.perf_counter() - t
-    norm2 = np.linalg.norm(R)
     scale = 1.0                                       # row scales of the last Jacobian
     for it in range(max_iterations + 1):
         rmax = float(np.max(np.abs(R)))
@@ -110,15 +117,21 @@ def newton(residual, jacobian, x0, *, tol=1e-9, max_iterations=25, blocks=None,
         t = time.perf_counter()
         dx = -lu.solve(R)
         res.solve_seconds += time.perf_counter() - t
-        step = 1.0
+        step, size = 1.0, np.linalg.norm(dx)
         while True:
             t = time.perf_counter()
             x_new = x + step * dx
             R_new = residual(x_new)
             res.assembly_seconds += time.perf_counter() - t
             n_new = np.linalg.norm(R_new)
-            if not line_search or (np.isfinite(n_new) and n_new <= (1 - 1e-4 * step) * norm2):
+            if not line_search:
                 break
+            if np.isfinite(n_new):
+                t = time.perf_counter()
+                simplified = np.linalg.norm(lu.solve(R_new))
+                res.solve_seconds += time.perf_counter() - t
+                if simplified <= (1 - step / 4) * size:
+                    break
             if step / 2 < min_step:
                 break                                 # take the smallest step anyway
             step /= 2
@@ -127,7 +140,7 @@ def newton(residual, jacobian, x0, *, tol=1e-9, max_iterations=25, blocks=None,
         # a Newton step at round-off level: the residual is at its floor, whatever the
         # line search made of it
         small_step = dxmax <= step_tol * (1 + np.max(np.abs(x)))
-        x, R, norm2 = x_new, R_new, n_new
+        x, R = x_new, R_new
         res.x = x
         if small_step or (row_scaled and float(np.max(np.abs(R) / scale)) <= tol):
             rmax = float(np.max(np.abs(R)))

@@ -122,3 +122,32 @@ class StateDependentMass:
         """d/du (B(u) v)."""
         x, y, z = u
         return sp.csr_matrix(np.array([[2 * x * v[0], 0, 0], [y * v[2], x * v[2], 0], [0, 0, 0]]))
+
+
+class BautinNormalForm:
+    """z' = (b1 + i) z + b2 z |z|^2 - z |z|^4 in x, y (z = x + i y), p = (b1, b2): Hopf
+    curve b1 = 0 at the origin with omega = 1 and first Lyapunov coefficient l1 = 2 b2
+    (Re c1 / omega with |q| = 1 in R^2, continuation.normalform); the generalised-Hopf
+    (Bautin) point is b1 = b2 = 0."""
+
+    def residual(self, u, p):
+        x, y = u
+        r2 = x * x + y * y
+        radial = p[0] + p[1] * r2 - r2 * r2
+        return -np.array([radial * x - y, x + radial * y])
+
+    def jacobian(self, u, p):
+        x, y = u
+        r2 = x * x + y * y
+        radial = p[0] + p[1] * r2 - r2 * r2
+        d = 2 * p[1] - 4 * r2                  # d radial / d(r2) times 2
+        return sp.csr_matrix(-np.array([[radial + d * x * x, d * x * y - 1],
+                                        [1 + d * x * y, radial + d * y * y]]))
+
+    def dparam(self, u, p, i):
+        x, y = u
+        r2 = x * x + y * y
+        return -np.array([x, y]) if i == 0 else -np.array([r2 * x, r2 * y])
+
+    def mass(self, u, p):
+        return sp.identity(2, format="csr")

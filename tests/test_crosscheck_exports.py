@@ -134,3 +134,19 @@ def test_pyoomph_fsi_wall_mode_decays(tmp_path):
     res = json.loads(out.read_text())
     wall = [e for e in res["upper_199"]["eigenvalues"] if 1.0 < e[1] < 1.3]
     assert wall and abs(wall[0][0] - (-0.10254)) < 0.01
+
+
+@pytest.mark.slow
+@needs_venv
+def test_pyoomph_newton_jump_lands_on_bifurc_upper_state(tmp_path, coarse):
+    """crosscheck/inflated.py: pyoomph's Newton from its upper state at Re 192.21 straight to
+    202.2 (c_lambda 1600) lands on the upper branch, not on another state: y_max as bifurc's
+    upper state (coarse 1.088936, pyoomph q1 1.088882: within the two meshes' 1e-3), and the
+    state does not move when re-solved with the time steppers made steady."""
+    out = tmp_path / "jump.json"
+    r = _run_cc(os.path.join(CC, "inflated.py"), "--path", "192.21,202.2", "--result", str(out))
+    assert r.returncode == 0, r.stderr[-2000:]
+    res = json.loads(out.read_text())
+    upper = coarse.observables(coarse.steady(make_parameters(re=202.2, c_lambda=1600.0), branch="upper").U)
+    assert abs(res["path"][-1]["y_max"] - upper["y_max"]) < 1e-3
+    assert res["steady_resolve"]["max_change"] < 1e-8

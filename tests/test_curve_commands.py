@@ -166,6 +166,16 @@ def test_neutral_curve_from_the_lower_branch_hopf(tmp_path):
         curve_commands._progress = progress
     with open(killed) as f:
         assert not json.load(f)["finished"]
+    # --curve 1 first (curve 0 left as saved, the run still unfinished), then the rest
+    assert len(summary["curves"]) == 2
+    assert main(["neutral", "--resume", str(killed), "--curve", "1"]) == 0
+    with open(killed) as f:
+        partial = json.load(f)
+    assert not partial["finished"]
+    assert len(partial["curves"][0]["points"]) < len(summary["curves"][0]["points"])
+    assert [q["re"] for q in partial["curves"][1]["points"]] == pytest.approx(
+        [q["re"] for q in summary["curves"][1]["points"]], rel=1e-9)
+    assert main(["neutral", "--resume", str(killed), "--curve", "2"]) == 2
     assert main(["neutral", "--resume", str(killed)]) == 0
     with open(killed) as f:
         resumed = json.load(f)
@@ -193,6 +203,9 @@ def test_curve_commands_take_the_model_options(tmp_path, capsys):
     assert "foldcurve has no --c-lambda" in capsys.readouterr().err
     assert main(["neutral", "--re-start", "400", "--re-stop", "500", "--out", out]) == 2
     assert "--c-lambda" in capsys.readouterr().err
+    assert main(["neutral", "--c-lambda", "100", "--re-start", "400", "--re-stop", "500",
+                 "--curve", "1", "--out", out]) == 2
+    assert "--curve K continues one curve of a run: it needs --resume" in capsys.readouterr().err
 
 
 def test_curve_mass_has_the_wall_terms(coarse):

@@ -6,7 +6,8 @@ import pytest
 
 from continuation import ContinuationParameters, HopfCurveProblem, hopf_curve
 from continuation.codim2 import borders_path
-from curve_problems import BogdanovTakensNormalForm, BrusselatorDAE, StateDependentMass
+from curve_problems import (BautinNormalForm, BogdanovTakensNormalForm, BrusselatorDAE,
+                            StateDependentMass)
 from taylor import ratios, taylor_remainders
 
 
@@ -39,6 +40,26 @@ def test_bt_normal_form_hopf_curve_ends_at_bt(corrector):
     assert len(bt) == 1 and bt[0].data["converged"]
     assert abs(bt[0].param) < 1e-6 and abs(bt[0].observables["p1"]) < 1e-6
     assert abs(bt[0].state[-1]) < 1e-6
+
+
+@pytest.mark.parametrize("corrector", ["newton", "chord"])
+def test_bautin_point_of_the_generalised_hopf_normal_form(corrector):
+    """z' = (b1 + i) z + b2 z|z|^2 - z|z|^4: along the Hopf curve b1 = 0 (omega 1) traced in
+    b2 from -1 to 1 with lyapunov=True, l1 = 2 b2 at every point (continuation.normalform
+    through SliceAtP2; |q| = 1 in R^2 doubles the coefficient of the complex
+    form, as for Stuart-Landau in test_hopf_lyapunov), and the Bautin point b2 = 0 is
+    located to 1e-8."""
+    params = ContinuationParameters(ds=0.15, ds_max=0.3, p_min=-1.0, p_max=1.0, max_steps=100,
+                                    corrector=corrector)
+    branch, _ = hopf_curve(BautinNormalForm(), [0.0, 0.0], 0.0, -1.0, 1.0, params, lyapunov=True)
+    b2, l1 = branch.p, branch.observable("l1")
+    assert branch.stop_reason.startswith("reached p_max") and len(branch) > 5
+    assert np.max(np.abs(branch.observable("p1"))) < 1e-10
+    assert np.max(np.abs(branch.observable("omega") - 1.0)) < 1e-10
+    assert np.max(np.abs(l1 - 2 * b2)) < 1e-8
+    bautin = branch.special("bautin")
+    assert len(bautin) == 1 and bautin[0].data["converged"]
+    assert abs(bautin[0].param) < 1e-8
 
 
 @pytest.mark.parametrize("direction", ["u", "p1", "omega", "p2", "all"])

@@ -100,3 +100,50 @@ def test_first_lyapunov_coefficient_of_the_first_hopf_point(across_first_hopf):
     assert h["criticality"] == "supercritical" and h["l1"] < 0
     assert h["law"] == pytest.approx(CYCLES_LAW_N160, rel=5e-3)
     assert h["l1"] == pytest.approx(-0.0857523, rel=1e-5)    # this code's value, for regressions
+
+
+def test_lyapunov_coefficient_along_the_neutral_curve(coarse, across_first_hopf):
+    """hopf_curve(lyapunov=True) from the located point towards lower c_lambda: l1 at the
+    first curve point is the one-parameter value at the Hopf point (-0.0857523), and at the
+    last point it equals continuation.normalform on the one-parameter channel problem at that
+    point's c_lambda (the curve's SliceAtP2 and complex-step derivatives against
+    ChannelProblem's); no Bautin point on this short stretch (l1 < 0 throughout)."""
+    from bifurc.curves import ChannelTwoParameters
+    from bifurc.problem import ChannelProblem
+    from continuation import ContinuationParameters, hopf_curve
+    from continuation.normalform import first_lyapunov
+    h = [sp for sp in across_first_hopf.special_points if sp.kind == "hopf"][0]
+    base = make_parameters(re=h.param, c_lambda=100.0)
+    params = ContinuationParameters(ds=5.0, ds_max=5.0, direction=-1, p_min=90.0, p_max=100.0,
+                                    max_steps=2, newton_tol=1e-9)
+    branch, _ = hopf_curve(ChannelTwoParameters(coarse, base), h.state, h.param, 100.0,
+                           abs(h.data["omega"]), params, omega_weight=1e4, state_weight=1e4,
+                           lyapunov=True, spectrum=False)
+    l1 = branch.observable("l1")
+    assert len(branch) == 3 and np.all(l1 < 0) and not branch.special("bautin")
+    assert l1[0] == pytest.approx(-0.0857523, rel=1e-5)
+    re, c, omega = branch.observable("p1")[-1], branch.p[-1], branch.observable("omega")[-1]
+    u = np.asarray(branch.resume["u"])[:coarse.model.n]              # the last point's state
+    one = ChannelProblem(coarse, base.replace(c_lambda=float(c), re=float(re)), energy=False)
+    assert first_lyapunov(one, u, float(re), float(omega)).l1 == pytest.approx(l1[-1], rel=1e-6)
+    assert abs(l1[-1] - l1[0]) > 1e-6                       # it did move along the curve
+
+
+def test_stability_hopf_locates_the_nearest_hopf_point_and_its_normal_form(coarse, across_first_hopf):
+    """`bifurc stability --hopf` (commands.nearest_hopf): from the steady state at Re 431 the
+    pair nearest the axis is continued by Newton on the Hopf system to the located point of
+    the trace (FIRST_HOPF), with the same l1 as the trace's (-0.0857523)."""
+    from bifurc.commands import nearest_hopf
+    from bifurc.problem import ChannelProblem
+    from bifurc.stability import spectrum
+    from channel.steady import solve_steady
+    h = [sp for sp in across_first_hopf.special_points if sp.kind == "hopf"][0]
+    par = make_parameters(re=431.0, c_lambda=100.0)
+    U = solve_steady(coarse.model, par, h.state).x
+    sp = spectrum(ChannelProblem(coarse, par), U, par.re, nev=6, band=(3.0, 4), backend=_backend())
+    out = nearest_hopf(coarse, par, U, sp.eigenvalues)
+    assert out["from_eigenvalue"][0] > 0                         # unstable at 431
+    assert out["re"] == pytest.approx(FIRST_HOPF[0], rel=1e-6)
+    assert out["omega"] == pytest.approx(FIRST_HOPF[1], rel=1e-5)
+    assert out["criticality"] == "supercritical"
+    assert out["l1"] == pytest.approx(-0.0857523, rel=1e-5)
