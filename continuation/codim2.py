@@ -269,10 +269,8 @@ def _run(curve, x0, p2, params, events, callback, metadata, resume=None):
         params = (params or ContinuationParameters()).replace(detect_folds=False)
     start = curve.lu_count
     save_path = params.save_path if params is not None else None
-    if save_path is None and resume is not None:     # the engine saves where the run did
-        from .branch import Branch
-        saved = Branch.load(resume).settings["parameters"].get("save_path")
-        save_path = saved or os.fspath(resume)
+    if save_path is None and resume is not None:     # the engine saves to the resumed file
+        save_path = os.fspath(resume)
     side = borders_path(save_path) if save_path else None
 
     def on_point(branch):

@@ -62,7 +62,9 @@ def continuation(problem, u0=None, p0=None, params: ContinuationParameters | Non
         still "running": the file of a hard-killed run) continues from its last point with
         its saved settings; with `params` given, any branch continues with those (e.g. more
         max_steps); a finished branch without new params is returned as it is. Pass the same
-        events again; the run saves to the same file unless params.save_path says otherwise.
+        events again; the run saves to the file it resumes (also when the saved settings
+        name another: a copy resumed elsewhere leaves the original alone), unless the params
+        given have a save_path of their own.
     callback(branch): called after every accepted point (progress rows, tqdm bars).
     metadata: a JSON-able dict stored in branch.settings["metadata"] (what the caller needs
         to rebuild the problem on resume, e.g. model parameters and mesh); kept on resume.
@@ -74,7 +76,10 @@ def continuation(problem, u0=None, p0=None, params: ContinuationParameters | Non
         if params is None:
             if not (branch.stop_reason.startswith("interrupted") or branch.stop_reason == "running"):
                 return branch     # it finished with these settings: nothing left to do
-            params = ContinuationParameters.from_dict(branch.settings["parameters"])
+            # the saved settings hold the path the run was started with; the resumed run
+            # writes to the file it resumes (a copy resumed elsewhere leaves the original alone)
+            params = ContinuationParameters.from_dict(branch.settings["parameters"]).replace(
+                save_path=os.fspath(resume))
         if params.save_path is None:
             params = params.replace(save_path=os.fspath(resume))
         run = _Run(EngineProblem(problem, branch.resume["u"].size), params, events, callback, branch)

@@ -130,6 +130,34 @@ def test_resume_after_interruption_gives_the_uninterrupted_branch(tmp_path, pred
     assert_same_branch(resumed, Branch.load(path))
 
 
+def test_a_copy_resumed_elsewhere_leaves_the_original_alone(tmp_path):
+    """The saved settings name the path the run started with; resuming a copy writes the
+    copy (the original's bytes unchanged), and the copy ends as the uninterrupted branch."""
+    import shutil
+    problem = Chain()
+    u0, p0 = chain_start(problem)
+    reference = continuation(problem, u0, p0, params(), events=[mid_event()])
+    original = tmp_path / "run.npz"
+
+    def arm(branch):
+        if len(branch) == 11:
+            problem.fail_after_arming = RuntimeError("solver crashed")
+    with pytest.raises(RuntimeError):
+        continuation(problem, u0, p0, params(original), events=[mid_event()], callback=arm)
+    problem.fail_after_arming = None
+    copy = tmp_path / "elsewhere" / "copy.npz"
+    copy.parent.mkdir()
+    shutil.copy(original, copy)
+    states = tmp_path / "run.npz.states"
+    if states.exists():                      # a branch file and its states go together
+        shutil.copy(states, str(copy) + ".states")
+    before = original.read_bytes(), states.read_bytes() if states.exists() else None
+    resumed = continuation(problem, resume=copy, events=[mid_event()])
+    assert (original.read_bytes(), states.read_bytes() if states.exists() else None) == before
+    assert_same_branch(reference, resumed, exact_statistics=False)
+    assert_same_branch(resumed, Branch.load(copy))
+
+
 def test_resume_after_a_hard_kill_gives_the_uninterrupted_branch(tmp_path):
     """A killed process leaves its last checkpoint with stop_reason "running": resuming it
     continues (it used to return the partial branch as finished)."""

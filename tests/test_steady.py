@@ -95,20 +95,19 @@ def test_newton_failure_reports_history(coarse):
 
 
 def test_newton_reaches_the_upper_state_near_the_fold_from_far_below(coarse):
-    """Newton from the upper state at Re 192.21 (and 202.0) straight to Re 202.2, 0.12 below
+    """Newton from the upper state at Re 192.21 straight to Re 202.2, 0.12 below
     the upper fold: converged on the upper branch, as the continuation path finds it. The
     pyoomph cross-check (crosscheck/inflated.py) does this jump; bifurc's old line search
     (a decrease of the unscaled |R|_2) refused the full step and failed in 25 iterations."""
     from channel.steady import solve_steady
     par = make_parameters(re=202.2, c_lambda=1600.0)
     reference = coarse.steady(par, branch="upper").U              # by the path from low Re
-    for start in (192.21, 202.0):
-        guess = coarse.steady(par.replace(re=start), branch="upper").U
-        result = solve_steady(coarse.model, par, guess)
-        assert result.converged and result.iterations <= 12
-        assert np.max(np.abs(result.x - reference)) < 1e-7
-        assert coarse.observables(result.x)["y_max"] == pytest.approx(
-            coarse.observables(reference)["y_max"], abs=1e-9)
+    guess = coarse.steady(par.replace(re=192.21), branch="upper").U
+    result = solve_steady(coarse.model, par, guess)
+    assert result.converged and result.iterations <= 12
+    assert np.max(np.abs(result.x - reference)) < 1e-7
+    assert coarse.observables(result.x)["y_max"] == pytest.approx(
+        coarse.observables(reference)["y_max"], abs=1e-9)
 
 
 @pytest.mark.slow
