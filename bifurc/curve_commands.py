@@ -228,8 +228,9 @@ def _finish(args, command, summary):
     from .curves import checkpoint_paths
     stem = args.out[:-5] if args.out.endswith(".json") else args.out
     _, curve_path = checkpoint_paths(stem)
+    from continuation.branch import goes_on
     # a run that went on with one curve (--curve) is finished only when every curve is
-    unfinished = [i for i, c in enumerate(summary["curves"]) if _open(c["stop_reason"])]
+    unfinished = [i for i, c in enumerate(summary["curves"]) if goes_on(c["stop_reason"])]
     summary = dict(command=command, finished=not unfinished,
                    arguments={k: getattr(args, k) for k in _RUN_KEYS[command] + _MODEL_KEYS},
                    files=[curve_path(i) for i in range(len(summary["curves"]))], **summary)
@@ -238,11 +239,6 @@ def _finish(args, command, summary):
         write_json(args.json, summary)
     print(f"curves file: {args.out}")
     return 0
-
-
-def _open(stop_reason):
-    """A curve that a resumed run would go on with (bifurc.curves._finished)."""
-    return stop_reason.startswith("interrupted") or stop_reason == "running"
 
 
 def run_foldcurve(args):

@@ -179,14 +179,13 @@ def checkpoint_paths(stem):
 
 
 def _finished(path):
-    from continuation import Branch
+    from continuation.branch import Branch, goes_on
     if path is None or not os.path.exists(path):
         return None
     branch = Branch.load(path)
     # "running": the process was killed between two points (SIGKILL, the machine gone), so
     # the curve goes on like an interrupted one; every other reason is a finished curve
-    unfinished = branch.stop_reason.startswith("interrupted") or branch.stop_reason == "running"
-    return False if unfinished else branch
+    return False if goes_on(branch.stop_reason) else branch
 
 
 def _failed(path, exc, log):

@@ -22,12 +22,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Branch", "SpecialPoint"]
+__all__ = ["Branch", "SpecialPoint", "goes_on"]
 
 FORMAT_VERSION = 2
 READABLE_FORMATS = (1, 2)
 SIDECAR = ".states"      # PATH + SIDECAR: the append-only states file of branch file PATH
 _TABLES = ("states", "tangents")
+
+
+def goes_on(stop_reason):
+    """Does a resumed run continue a branch that stopped for this reason? Yes for an
+    interrupted run and for "running" (the file of a hard-killed one); every other stop
+    reason ends the branch."""
+    return stop_reason.startswith("interrupted") or stop_reason == "running"
 _DTYPES = (np.float64, np.complex128)
 
 

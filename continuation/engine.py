@@ -23,7 +23,7 @@ import os
 import time
 import numpy as np
 
-from .branch import Branch, SpecialPoint
+from .branch import Branch, SpecialPoint, goes_on
 from .bordering import JacobianFactorization
 from .corrector import (arclength_constraint, arclength_inner, arclength_norm,
                         correct, correct_chord, natural_constraint, refined_tangent, tangent_from)
@@ -74,7 +74,7 @@ def continuation(problem, u0=None, p0=None, params: ContinuationParameters | Non
     if resume is not None:
         branch = Branch.load(resume)
         if params is None:
-            if not (branch.stop_reason.startswith("interrupted") or branch.stop_reason == "running"):
+            if not goes_on(branch.stop_reason):
                 return branch     # it finished with these settings: nothing left to do
             # the saved settings hold the path the run was started with; the resumed run
             # writes to the file it resumes (a copy resumed elsewhere leaves the original alone)

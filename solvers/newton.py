@@ -123,10 +123,9 @@ def newton(residual, jacobian, x0, *, tol=1e-9, max_iterations=25, blocks=None,
             x_new = x + step * dx
             R_new = residual(x_new)
             res.assembly_seconds += time.perf_counter() - t
-            n_new = np.linalg.norm(R_new)
             if not line_search:
                 break
-            if np.isfinite(n_new):
+            if np.all(np.isfinite(R_new)):
                 t = time.perf_counter()
                 simplified = np.linalg.norm(lu.solve(R_new))
                 res.solve_seconds += time.perf_counter() - t
