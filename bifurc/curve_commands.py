@@ -62,7 +62,8 @@ def add_curve_commands(sub):
     p.add_argument("--re-start", type=float, default=195.0, help="Re trace start (default 195)")
     p.add_argument("--re-stop", type=float, default=215.0, help="Re trace end, past both folds (default 215)")
     p.add_argument("--ds", type=float, default=20.0, help="first curve step, about c_lambda units (default 20)")
-    p.add_argument("--max-steps", type=int, default=400, help="accepted points per curve at most (default 400)")
+    p.add_argument("--max-steps", type=int, default=400, help="accepted points per curve at most (default 400; with --resume a new "
+                   "budget: ends a crawling curve where it is, or extends one stopped by it)")
     _model_options(p, trace_c_lambda=False)
     p.set_defaults(run=run_foldcurve)
 
@@ -73,7 +74,8 @@ def add_curve_commands(sub):
     p.add_argument("--c-lambda-range", default="10,4000", help="LO,HI: c_lambda interval of the curves (default 10,4000)")
     p.add_argument("--re-max", type=float, default=1000.0, help="curves stop above this Re (default 1000)")
     p.add_argument("--ds", type=float, default=5.0, help="first curve step (default 5)")
-    p.add_argument("--max-steps", type=int, default=300, help="accepted points per curve at most (default 300)")
+    p.add_argument("--max-steps", type=int, default=300, help="accepted points per curve at most (default 300; with --resume a new "
+                   "budget: ends a crawling curve where it is, or extends one stopped by it)")
     p.add_argument("--backend", default=None, help="eigen solver of the trace: slepc or arpack "
                    "(default slepc if installed, else arpack)")
     p.add_argument("--band", default="1.5,3", help="OMEGA_MAX,N: the band 0 <= Im mu <= "
@@ -142,10 +144,16 @@ def _start_run(args, command, required):
         from .resume_check import refuse_contradictions
         # --check-resolution adds a report and changes no curve: it may be asked for on a
         # resumed (or finished) run, e.g. after the curves are done
-        refuse_contradictions(args, record["arguments"], free=("json", "check_resolution", "curve"),
+        # --max-steps is a budget, not a property of the curves: a resumed run may end a
+        # crawling curve where it is (a budget at or below its points) or extend a finished one
+        refuse_contradictions(args, record["arguments"],
+                              free=("json", "check_resolution", "curve", "max_steps"),
                               normalize={"c_lambda_range": _range, "band": _band})
+        budget = args.max_steps if "max_steps" in getattr(args, "given_options", ()) else None
         for key, value in record["arguments"].items():
             setattr(args, key, value)
+        if budget is not None:
+            args.max_steps = budget
         args.out = args.resume
     else:
         if getattr(args, "curve", None) is not None:

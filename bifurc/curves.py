@@ -188,6 +188,29 @@ def _finished(path):
     return False if goes_on(branch.stop_reason) else branch
 
 
+def _saved_plan(path, done, max_steps):
+    """How a saved curve (done: _finished(path), False or a Branch) goes on under the budget
+    `max_steps`: (branch, params). branch is the curve as it stays, or None when it goes on,
+    with params (None: its saved settings; else those with the new budget). A curve stopped by
+    its old budget goes on when the new one is larger. A budget at or below an interrupted
+    curve's points ends it where it is, without another step (a crawling curve, say)."""
+    from continuation import ContinuationParameters
+    from continuation.codim2 import saved_curve
+    branch = done if done else saved_curve(path)     # with its LU count
+    saved = ContinuationParameters.from_dict(branch.settings["parameters"])
+    if max_steps is None or int(max_steps) == saved.max_steps:
+        return (None if done is False else done), None
+    more = saved.replace(max_steps=int(max_steps), save_path=os.fspath(path))
+    points = branch.statistics["accepted_steps"]
+    if int(max_steps) > points and (done is False or branch.stop_reason.startswith("max_steps")):
+        return None, more
+    if done is False:
+        branch.stop_reason = f"max_steps = {int(max_steps)} reached (a budget set on resume)"
+        branch.settings["parameters"] = more.to_dict()
+        branch.save(path)
+    return branch, None
+
+
 def _failed(path, exc, log):
     """The saved part of a curve whose run raised `exc` (not an interrupt), marked failed so
     that a resumed run does not try it again; re-raises when nothing was saved."""
@@ -254,16 +277,21 @@ def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=
     while remaining:
         fold = remaining.pop(0)
         path = curve_path(len(curves))
-        done = branch = _finished(path)
+        done = _finished(path)
         common = dict(null_vector=fold.data.get("null_vector"),
                       adjoint_vector=fold.data.get("adjoint_vector"), p1_weight=re_weight,
                       state_weight=state_weight, spectrum=False, callback=callback,
                       stop_after=("cusp",) if stop_at_cusp else ())
-        if done is False:                    # an interrupted curve goes on from its file,
+        begun = done is not None
+        if begun:
+            done, budget = _saved_plan(path, done, max_steps)
+        if done:
+            branch = done
+        elif begun:                          # a saved curve goes on from its file,
             # with the borders saved beside it (continuation.codim2.borders_path)
             u, re, c, _ = _resume_point(path, fold.state.size)
-            branch, _ = fold_curve(problem, u, re, c, None, resume=path, **common)
-        elif not done:
+            branch, _ = fold_curve(problem, u, re, c, budget, resume=path, **common)
+        else:
             prm = _curve_parameters(lo_bound, hi_bound, direction, ds, max_steps, None, path)
             branch, _ = fold_curve(problem, fold.state, fold.param, float(c_lambda_start), prm,
                                    **common)
@@ -402,12 +430,15 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
         spectrum = False if zero_hopf is None else NearAxisSpectrum(**zero_hopf)
         weights = dict(p1_weight=1.0, omega_weight=1e4, state_weight=1e4, spectrum=spectrum,
                        callback=callback, lyapunov=lyapunov)
+        begun = done is not None
+        if begun:
+            done, budget = _saved_plan(path, done, max_steps)
         try:
             if done:
                 branch = done
-            elif done is False:              # an interrupted curve goes on from its file
+            elif begun:                      # a saved curve goes on from its file
                 u, re, c, extra = _resume_point(path, h.state.size)
-                branch, _ = hopf_curve(problem, u, re, c, float(extra[0]), None,
+                branch, _ = hopf_curve(problem, u, re, c, float(extra[0]), budget,
                                        resume=path, **weights)
             else:
                 # every state kept (one state per point, small beside an LU): where

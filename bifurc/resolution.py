@@ -197,23 +197,45 @@ def format_hopf_check(row):
 
 
 def check_curve_points(ch, par, curves, per_curve=3):
-    """--check-resolution of neutral curves: `per_curve` points of each (first, middle, last,
-    of those with a stored state) relocated on the next rung at their own c_lambda."""
-    rows = []
+    """--check-resolution of neutral curves: `per_curve` points of each (of those with a
+    stored state: the first, the last, and between them those nearest evenly spaced values of
+    log c_lambda) relocated on the next rung at their own c_lambda. A point two curves share
+    (their common start) is relocated once; the second curve's row says whose it is."""
+    rows, done = [], {}
     for k, b in enumerate(curves):
         stored = sorted(b.states)
         if not stored:
             print(f"  resolution check, curve {k}: no stored states, not checked", flush=True)
             continue
-        picks = sorted({stored[0], stored[len(stored) // 2], stored[-1]})[:per_curve]
-        for i in picks:
+        for i in _spread_in_log_c(b.params, stored, per_curve):
             x = b.states[i]
             n = ch.model.n
             u, re, omega = x[:n], float(x[n]), float(x[n + 1])
             c = float(b.params[i])
-            row = check_hopf(ch, par.replace(c_lambda=c), u, re, omega,
-                             log=lambda m: print(m, file=sys.stderr))
-            row.update(curve=k, point=int(i), c_lambda=c)
-            print(f"  curve {k}, c_lambda {c:.6g}:" + format_hopf_check(row)[1:], flush=True)
+            key = (round(c, 9), round(re, 9))
+            if key in done:
+                row = dict(done[key], curve=k, point=int(i), same_as=[done[key]["curve"], done[key]["point"]])
+            else:
+                row = check_hopf(ch, par.replace(c_lambda=c), u, re, omega,
+                                 log=lambda m: print(m, file=sys.stderr))
+                row.update(curve=k, point=int(i), c_lambda=c)
+                done[key] = row
+            shared = f" (curve {row['same_as'][0]}'s point {row['same_as'][1]})" if "same_as" in row else ""
+            print(f"  curve {k}, c_lambda {c:.6g}:" + format_hopf_check(row)[1:] + shared, flush=True)
             rows.append(row)
     return rows
+
+
+def _spread_in_log_c(params, stored, count):
+    """`count` indices of `stored` spread over the curve: its first and last, and those
+    nearest evenly spaced values of log c_lambda between them (a curve's points crowd where
+    it crawls, so evenly spaced indices would not be spread)."""
+    logs = np.log(np.asarray(params, float)[stored])
+    targets = np.linspace(logs[0], logs[-1], max(count, 1))
+    picks = []
+    for t in targets:
+        free = [j for j in range(len(stored)) if stored[j] not in picks]
+        if not free:
+            break
+        picks.append(stored[min(free, key=lambda j: abs(logs[j] - t))])
+    return sorted(picks)

@@ -90,6 +90,37 @@ def _killing(progress, after):
     return killing_progress
 
 
+def test_resume_with_a_new_budget_ends_or_extends_a_curve(reference_run, tmp_path, monkeypatch):
+    """--max-steps on --resume is a budget: at or below an interrupted curve's points it ends
+    the curve where it is (no step more); above a budget-stopped curve's points it extends
+    it, point for point as the uninterrupted run."""
+    _, reference = reference_run
+    path = tmp_path / "budget.json"
+    progress = curve_commands._progress
+    monkeypatch.setattr(curve_commands, "_progress", _killing(progress, after=2))
+    assert _foldcurve(path) == 130                       # killed after 2 points of curve 0
+    monkeypatch.setattr(curve_commands, "_progress", progress)
+    assert main(["foldcurve", "--resume", str(path), "--max-steps", "2"]) == 0
+    with open(path) as f:
+        ended = json.load(f)
+    assert ended["finished"] and ended["arguments"]["max_steps"] == 2
+    first = ended["curves"][0]
+    assert len(first["points"]) == 3 and first["stop_reason"].startswith("max_steps = 2")
+    assert len(ended["curves"]) == 2 and len(ended["curves"][1]["points"]) == 3
+    assert main(["foldcurve", "--resume", str(path), "--max-steps", "5"]) == 0
+    with open(path) as f:
+        extended = json.load(f)
+    ref_points = reference["curves"][0]["points"][:6]
+    for k in range(2):
+        assert len(extended["curves"][k]["points"]) == 6
+        assert extended["curves"][k]["stop_reason"].startswith("max_steps = 5")
+    for a, b in zip(ref_points, extended["curves"][0]["points"]):
+        assert b["c_lambda"] == pytest.approx(a["c_lambda"], rel=1e-8, abs=1e-8)
+        assert b["re"] == pytest.approx(a["re"], rel=1e-9)
+    # a budget at the points a curve has changes nothing
+    assert main(["foldcurve", "--resume", str(path), "--max-steps", "5"]) == 0
+
+
 @pytest.mark.slow
 def test_killed_fold_curve_resumes_without_losing_a_point(reference_run, tmp_path, monkeypatch):
     _, reference = reference_run

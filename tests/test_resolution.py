@@ -72,3 +72,29 @@ def test_stability_checks_its_eigenvalues_on_the_next_rung(tmp_path, capsys):
     assert abs(complex(*wall["mu"]) - (-0.10254 + 1.16245j)) < 1e-3
     assert abs(wall["d_real"]) < 1e-3 and abs(wall["d_imag"]) < 1e-3
     assert np.isfinite(data["resolution"]["check"]["seconds"])
+
+
+def test_curve_checks_spread_over_log_c_and_relocate_a_shared_start_once(monkeypatch):
+    """check_curve_points takes each curve's first and last point and the one nearest the
+    middle of log c_lambda (not of the index: a crawling curve crowds its points), and
+    relocates the start two curves share once."""
+    import types
+    import bifurc.resolution as resolution
+    n = 3
+    def curve(cs, res):
+        states = {i: np.r_[np.zeros(n), re, 3.0] for i, re in enumerate(res)}
+        return types.SimpleNamespace(params=np.asarray(cs), states=states)
+    down = curve([100, 60, 33, 14, 13.6, 13.5, 13.45, 13.4], [484, 489, 507, 497, 497.3, 497.4, 497.5, 497.6])
+    up = curve([100, 120, 180, 250, 330], [484, 490, 516, 546, 600])
+    calls = []
+    def fake_check(ch, par, u, re, omega, log=None):
+        calls.append((par.c_lambda, re))
+        return {"re": re, "omega": omega, "rung": "r", "dofs": 1, "rung_re": re + 0.1,
+                "rung_omega": omega, "d_re": 0.1, "d_omega": 0.0, "seconds": 0.0}
+    monkeypatch.setattr(resolution, "check_hopf", fake_check)
+    ch = types.SimpleNamespace(model=types.SimpleNamespace(n=n))
+    rows = resolution.check_curve_points(ch, make_parameters(re=484.0, c_lambda=100.0), [down, up])
+    # log-middle of 100 -> 13.4 is 36.6: the point at 33 (index 2), not index 4 (13.6)
+    assert [(r["curve"], r["point"]) for r in rows] == [(0, 0), (0, 2), (0, 7), (1, 0), (1, 2), (1, 4)]
+    assert len(calls) == 5 and rows[3]["same_as"] == [0, 0]
+    assert rows[3]["rung_re"] == rows[0]["rung_re"]
