@@ -224,10 +224,10 @@ def _report(result, kind, args):
               f"Re = {sp['re']:.6f}{extra}  {'located' if sp['converged'] else 'NOT converged'}")
     cost = {"accepted_points": result["accepted_points"], "lu": result["lu"],
             "lu_per_point": result["lu_per_point"], "seconds_per_point": result["seconds_per_point"],
-            "seconds": result["seconds"]}
+            "curve_seconds": result["curve_seconds"], "seconds": result["seconds"]}
     print(f"  {cost['accepted_points']} accepted curve points, {cost['lu']} LU "
-          f"({cost['lu_per_point']:.2f} per point), {cost['seconds_per_point']:.2f} s per point, "
-          f"{cost['seconds']:.1f} s in all")
+          f"({cost['lu_per_point']:.2f} per point), {cost['seconds_per_point']:.1f} s per point "
+          f"({cost['curve_seconds']:.0f} s of curves over all runs; this run {cost['seconds']:.1f} s)")
     summary = {"curves": curves, "special_points": result["special_points"], "cost": cost}
     return summary
 

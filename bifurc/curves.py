@@ -188,6 +188,13 @@ def _finished(path):
     return False if goes_on(branch.stop_reason) else branch
 
 
+def _curve_seconds(curves, points):
+    """The curves' wall time over every run that worked on them (the engine's wall_time
+    statistics, carried across resumes), in all and per point; "seconds" is this run's."""
+    total = float(sum(b.statistics.get("wall_time", 0.0) for b in curves))
+    return {"curve_seconds": total, "seconds_per_point": total / max(points, 1)}
+
+
 def _saved_plan(path, done, max_steps):
     """How a saved curve (done: _finished(path), False or a Branch) goes on under the budget
     `max_steps`: (branch, params). branch is the curve as it stays, or None when it goes on,
@@ -273,7 +280,6 @@ def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=
     state_weight, re_weight = fold_curve_weights(problem, folds[0], folds[1], float(c_lambda_start))
     callback = problem.counting(callback)
     curves, remaining = [], list(folds)
-    t_curves = time.perf_counter()
     while remaining:
         fold = remaining.pop(0)
         path = curve_path(len(curves))
@@ -302,7 +308,6 @@ def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=
         back = abs(branch.params[-1] - c_lambda_start) < 1e-6 and len(branch) > 2
         # the curve came back to c_lambda_start on another fold: that one is traced too
         remaining = [f for f in remaining if not (back and abs(f.param - end_re) < 1e-3)]
-    elapsed = time.perf_counter() - t_curves
     points = sum(b.statistics["accepted_steps"] for b in curves)
     lus = sum(b.statistics["lu_factorizations"] for b in curves)
     specials = [row for i, b in enumerate(curves) for row in _special_rows(b, i)]
@@ -318,7 +323,7 @@ def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=
     return {"folds": [f.param for f in folds], "trace": trace, "curves": curves,
             "weights": {"state": state_weight, "re": re_weight}, "fold_check": fold_check,
             "special_points": specials, "accepted_points": points, "lu": lus,
-            "lu_per_point": lus / max(points, 1), "seconds_per_point": elapsed / max(points, 1),
+            "lu_per_point": lus / max(points, 1), **_curve_seconds(curves, points),
             "seconds": time.perf_counter() - t0}
 
 
@@ -410,7 +415,7 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
     hopfs = [sp for sp in trace.special_points if sp.kind == "hopf" and sp.state is not None]
     problem = ChannelTwoParameters(channel, base)
     callback = problem.counting(callback)
-    curves, t_curves = [], time.perf_counter()
+    curves = []
     planned = [(h, direction) for h in hopfs for direction in (-1, 1)
                if not ((direction < 0 and c_lambda <= lo) or (direction > 0 and c_lambda >= hi))]
     if only is not None and not (checkpoint and 0 <= only < len(planned)):
@@ -455,7 +460,6 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
                                      spectrum_solves=spectrum.solves,
                                      spectrum_seconds=spectrum.seconds)
         curves.append(branch)
-    elapsed = time.perf_counter() - t_curves
     points = sum(b.statistics["accepted_steps"] for b in curves)
     lus = sum(b.statistics["lu_factorizations"] for b in curves)
     specials = [row for i, b in enumerate(curves) for row in _special_rows(b, i)]
@@ -463,4 +467,4 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
     return {"hopf": [(h.param, abs(h.data["omega"])) for h in hopfs], "trace": trace,
             "curves": curves, "special_points": specials,
             "accepted_points": points, "lu": lus, "lu_per_point": lus / max(points, 1),
-            "seconds_per_point": elapsed / max(points, 1), "seconds": time.perf_counter() - t0}
+            **_curve_seconds(curves, points), "seconds": time.perf_counter() - t0}

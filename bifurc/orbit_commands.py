@@ -30,6 +30,8 @@ import time
 
 import numpy as np
 
+from solvers.newton import NewtonError
+
 from .params import ParameterError, check_level
 
 __all__ = ["add_orbit_command", "run_orbit"]
@@ -46,6 +48,9 @@ def add_orbit_command(sub):
     p.add_argument("--steps", type=int, default=100, help="BDF2 steps per period (>= 10; default 100)")
     p.add_argument("--amplitude", type=float, default=0.05, help="start amplitude along the unit "
                    "eigenvector (> 0; default 0.05)")
+    p.add_argument("--re-offset", type=float, metavar="D", help="with --from-hopf: instead of "
+                   "--amplitude, the amplitude whose cycle the normal form puts D in Re past the "
+                   "period map's Hopf point (D has the sign of the law a: the side with cycles)")
     p.add_argument("--tol", type=float, default=1e-8, help="tolerance on max|Phi(U0) - U0| (default 1e-8)")
     p.add_argument("--ds", type=float, default=1.0, help="first arclength step of the family (> 0; "
                    "about the first step in Re; up to 4 ds later; default 1)")
@@ -160,6 +165,14 @@ def _check_args(args):
         raise ParameterError(f"multiplier-radius must be in [0, 1) (got {args.multiplier_radius})")
     if not args.ds > 0:
         raise ParameterError(f"ds must be > 0 (got {args.ds})")
+    if getattr(args, "re_offset", None) is not None:
+        if not args.from_hopf or args.from_orbit:
+            raise ParameterError("re-offset chooses the amplitude of a Hopf start: it needs "
+                                 "--from-hopf (and no --from-orbit)")
+        if "amplitude" in getattr(args, "given_options", ()):
+            raise ParameterError("give --amplitude or --re-offset, not both")
+        if not args.re_offset != 0 or not np.isfinite(args.re_offset):
+            raise ParameterError(f"re-offset must be a non-zero number (got {args.re_offset})")
     if args.grow_to is not None and not args.grow_to > args.amplitude:
         raise ParameterError(f"grow-to must be > amplitude = {args.amplitude} (got {args.grow_to})")
     if args.omega is not None and not args.omega > 0:
@@ -276,7 +289,7 @@ def run_orbit(args):
         out["hopf_start"] = {"amplitudes": list(start.amplitudes), "re": list(start.parameters),
                              "law": start.law, "re_hopf_estimate": start.hopf_estimate,
                              "radial_multiplier": start.radial_multiplier, "criticality": start.criticality,
-                             "seconds": seconds}
+                             "seconds": seconds, "predictions": start.predictions}
         print(f"  Hopf start: Re = {start.parameters[0]:.6g} at amplitude {start.amplitudes[0]:g}, "
               f"{start.parameters[1]:.6g} at {start.amplitudes[1]:g}: Re - Re_0 = {start.law:+.4g} A^2, "
               f"Re_0 = {start.hopf_estimate:.6g}; radial multiplier {start.radial_multiplier:.6f}: "
@@ -370,11 +383,46 @@ def _hopf_start(args, run, U, re, sp, omega, mopts):
         return (f"the {n} orbit{'s' * (n != 1)} converged so far {'are' if n != 1 else 'is'} saved in "
                 f"{args.out} (start from it with --from-orbit {args.out} --orbit-index 0)"
                 if args.out and n else "nothing was saved")
+    nf = _normal_form(args, run, U, re, omega)
     with failure_names(lambda: f"Hopf start ({len(run.rows)} of 2 orbits converged)", saved_text):
         start, _, seconds = channel_cycle_from_hopf(run.problem, U, re, sp, N=args.steps, amplitude=args.amplitude,
                                                     tol=args.tol, omega=omega, callback=_progress,
-                                                    on_orbit=converged, **mopts)
+                                                    on_orbit=converged, normal_form=nf, **mopts)
+    for row in start.predictions or ():
+        print(f"  normal-form guess at A = {row['A']:g}: Re {row['p']:.6f} (converged "
+              f"{row['p'] - row['p_error']:.6f}), T {row['T']:.6f} (converged {row['T'] - row['T_error']:.6f}), "
+              f"state off by {row['u_error']:.2e} of the cycle's offset; {row['newton_iterations']} Newton iterations")
     return start, seconds
+
+
+def _normal_form(args, run, U, re, omega):
+    """The equations' Hopf point near the start's base and its normal form (l1, the law, the
+    second-order cycle that starts each orbit), in the JSON's normal_form; with
+    --re-offset it sets args.amplitude. None (the plain guess u_H + A Re phi) if it fails."""
+    from .orbits import hopf_normal_form
+    t0 = time.perf_counter()
+    try:
+        nf, h = hopf_normal_form(run.ch, run.problem.par(re), U, omega)
+    except (NewtonError, ArithmeticError, RuntimeError, ValueError, np.linalg.LinAlgError) as err:
+        if getattr(args, "re_offset", None) is not None:
+            raise ParameterError(f"re-offset needs the normal form, which failed here ({err})") from None
+        print(f"  warning: no normal form at this Hopf point ({str(err).splitlines()[0]}); the orbits "
+              f"start from u_H + A Re(phi)", file=sys.stderr)
+        return None
+    record = {**nf.as_dict(), "re": h.p, "omega": h.omega, "seconds": time.perf_counter() - t0}
+    print(f"  the equations' Hopf point: Re = {h.p:.6f}, omega = {h.omega:.6f}; l1 = {nf.l1:+.6e} "
+          f"({nf.criticality}), law Re - Re_H = {nf.law:+.5g} A^2 ({record['seconds']:.1f} s)")
+    if getattr(args, "re_offset", None) is not None:
+        ratio = args.re_offset / nf.p2
+        if not ratio > 0:
+            raise ParameterError(f"re-offset {args.re_offset:g} is on the side without small cycles: "
+                                 f"the law is Re - Re_H = {nf.law:+.5g} A^2, so re-offset must be "
+                                 f"{'> 0' if nf.p2 > 0 else '< 0'}")
+        args.amplitude = 2 * float(np.sqrt(ratio))     # eps^2 p2 = D, A = 2 eps (to leading order)
+        record["amplitude_from_re_offset"] = {"re_offset": args.re_offset, "amplitude": args.amplitude}
+        print(f"  amplitude {args.amplitude:.6g} for a cycle {args.re_offset:g} in Re past the map's Hopf point")
+    run.out["normal_form"] = record
+    return nf
 
 
 def _progress(info):

@@ -121,15 +121,46 @@ def orbit_cost(stats, seconds=None, since=None):
     return out
 
 
-def channel_cycle_from_hopf(problem, U, p, sp, N=100, amplitude=1e-2, tol=1e-8, omega=None, **options):
+def channel_cycle_from_hopf(problem, U, p, sp, N=100, amplitude=1e-2, tol=1e-8, omega=None,
+                            normal_form=None, **options):
     """The cycle of amplitude `amplitude` (in the eigenvector's 2-norm-1 scale) from the Hopf
     point near (U, p) (its eigenvalue: hopf_point_from_spectrum with omega), with p free;
-    returns (HopfStart, eigenvalue, seconds)."""
+    returns (HopfStart, eigenvalue, seconds). normal_form: the equations' HopfNormalForm
+    (hopf_normal_form), whose second-order cycle, moved to this base, starts each orbit."""
     hopf, lam = hopf_point_from_spectrum(U, p, sp, omega)
     t0 = time.perf_counter()
-    start = cycle_from_hopf(problem, hopf, N=N, amplitude=amplitude, tol=tol,
+    predict = None if normal_form is None else normal_form_guess(normal_form, hopf, lam, N)
+    start = cycle_from_hopf(problem, hopf, N=N, amplitude=amplitude, tol=tol, predict=predict,
                             factorize=problem.factorize, dense_limit=0, **options)
     return start, lam, time.perf_counter() - t0
+
+
+def hopf_normal_form(channel, par, U, omega):
+    """(HopfNormalForm, HopfNewton) of the equations' Hopf point nearest the steady state U at
+    par (Newton on the Hopf system in Re from the pair near i omega, then
+    continuation.normalform.first_lyapunov: about ten LUs in all)."""
+    from continuation.normalform import first_lyapunov
+    from .crossings import hopf_newton
+    from .problem import ChannelProblem
+    problem = ChannelProblem(channel, par, energy=False)
+    h = hopf_newton(problem, U, par.re, omega)
+    return first_lyapunov(problem, h.u, h.p, h.omega, q=h.phi), h
+
+
+def normal_form_guess(nf, hopf, lam, N):
+    """predict(A, phi) -> (U0, T, p) for cycle_from_hopf: the normal form's cycle (offsets in
+    state, Re and frequency from the equations' Hopf point) added to the start's base `hopf`
+    (the period map's Hopf point: its state, Re, and the N-step map's period of the mode lam
+    there, solvers.map_hopf), so the base's O(h^2) shift is kept and only the cycle's growth
+    comes from the normal form."""
+    from solvers.map_hopf import discrete_growth_rate
+    _, T_base = discrete_growth_rate(lam, N)
+    u = np.asarray(hopf.u, dtype=float)
+
+    def predict(A, phi):
+        c = nf.cycle(A, phi)
+        return u + c["u_offset"], 2 * np.pi / (2 * np.pi / T_base + c["omega"] - nf.omega), hopf.p + c["p_offset"]
+    return predict
 
 
 def channel_orbit(problem, U0, T, p, N=100, tol=1e-8, **options):

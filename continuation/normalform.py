@@ -61,6 +61,43 @@ class HopfNormalForm:
     law: float             # p2 / 4: the law a in p - p0 = a A^2 of the cycles' amplitude A
     q: np.ndarray          # critical eigenvector (J + i omega B) q = 0, |q| = 1
     criticality: str       # "supercritical" (l1 < 0), "subcritical" (l1 > 0)
+    omega: float = float("nan")     # omega0 of the Hopf point
+    h20: np.ndarray = None          # second harmonic (module notes)
+    h11: np.ndarray = None          # mean shift at fixed p
+    du: np.ndarray = None           # u0'(p) along the steady branch
+
+    def cycle(self, A, phi=None, iterations=6):
+        """The cycle of amplitude A predicted to second order: dict(u_offset, p_offset,
+        omega, eps, tau). u_offset = U0 - u0 at the phase of the orbit solver
+        (solvers.orbit_family: <U0 - u0, Im phi> = 0, <U0 - u0, e> = A, e = Re phi /
+        |Re phi|^2), from U(tau) - u0 = 2 eps Re(q e^{i tau}) + eps^2 (2 Re(h20 e^{2 i tau})
+        + h11 + p2 u0') with p - p0 = p2 eps^2 (the steady state moves with p: the last
+        term) and omega = omega0 + omega2 eps^2. phi: the solver's eigenvector (|phi| = 1,
+        Re phi _|_ Im phi; e.g. at a nearby base, the period map's Hopf point) takes q's place,
+        and h20 turns with it (q -> q e^{i theta}: h20 -> h20 e^{2 i theta}). Errors: O(A^3) in
+        u_offset, O(A^4) in p_offset and omega (plus the base's own offset)."""
+        q, h20 = self.q, self.h20
+        if phi is not None:
+            phi = np.asarray(phi, dtype=complex)
+            turn = np.vdot(q, phi)
+            turn /= abs(turn)
+            q, h20 = phi, h20 * turn ** 2
+        e = q.real / (q.real @ q.real)
+        m = q.imag @ q.imag
+        mean = np.real(self.h11 + self.p2 * self.du)
+
+        def second(tau):
+            return 2 * (h20 * np.exp(2j * tau)).real + mean
+        eps, tau = A / 2, 0.0
+        for _ in range(iterations):     # the two conditions, O(eps) contraction
+            # <2 eps Re(q e^{i tau}), Im q> = -2 eps sin(tau) m, cancelled by the second order
+            tau = float(np.arcsin(np.clip(eps * (second(tau) @ q.imag) / (2 * m), -1, 1))) if m > 0 else 0.0
+            s, c = second(tau) @ e, np.cos(tau)
+            disc = c * c + s * A
+            eps = A / (c + np.sqrt(disc)) if disc > 0 else A / (2 * c)
+        offset = 2 * eps * (q * np.exp(1j * tau)).real + eps ** 2 * second(tau)
+        return {"u_offset": offset, "p_offset": self.p2 * eps ** 2,
+                "omega": self.omega + self.omega2 * eps ** 2, "eps": eps, "tau": tau}
 
     def as_dict(self):
         return {"l1": self.l1, "c1": [self.c1.real, self.c1.imag],
@@ -184,7 +221,8 @@ def first_lyapunov(problem, u, p, omega, q=None) -> HopfNormalForm:
     l1 = c1.real / omega
     return HopfNormalForm(l1=l1, c1=c1, mu_prime=mu_prime, p2=p2,
                           omega2=mu_prime.imag * p2 + c1.imag, law=p2 / 4, q=q,
-                          criticality="supercritical" if l1 < 0 else "subcritical")
+                          criticality="supercritical" if l1 < 0 else "subcritical",
+                          omega=float(omega), h20=h20, h11=h11, du=du)
 
 
 class _ConstantMass:

@@ -63,6 +63,7 @@ class HopfStart:
     hopf_estimate: float           # p_0 (discrete map's Hopf value)
     radial_multiplier: float
     criticality: str               # "supercritical" | "subcritical"
+    predictions: list = None       # with predict: per amplitude {A, p, T, p_error, T_error, u_error}
 
     def amplitude_at(self, p):
         """A = sqrt((p - p_0) / a): the start amplitude for a cycle at p (on the cycles' side)."""
@@ -73,9 +74,13 @@ class HopfStart:
         return float(np.sqrt(ratio))
 
 
-def cycle_from_hopf(problem, hopf: HopfPoint, N, amplitude, on_orbit=None, **options) -> HopfStart:
+def cycle_from_hopf(problem, hopf: HopfPoint, N, amplitude, on_orbit=None, predict=None,
+                    **options) -> HopfStart:
     """Cycles at amplitudes A and A/2 from a Hopf point; options go to solve_orbit.
     amplitude A: of the guess u_H + A Re(phi) (phi normalised to |phi| = 1, Re phi _|_ Im phi).
+    predict(A, phi) -> (U0, T, p): a better guess of the cycle at amplitude A (the normal
+    form's, continuation.normalform.HopfNormalForm.cycle); each orbit then starts from it
+    and HopfStart.predictions says how far it was from the converged cycle.
     on_orbit(A, orbit): called as each of the two orbits converges, before the next is solved
     (its trajectory still held), so that a caller can write it at once: on a large mesh one
     orbit is an hour's work, and a failure of the A/2 solve must not lose the A orbit.
@@ -88,16 +93,25 @@ def cycle_from_hopf(problem, hopf: HopfPoint, N, amplitude, on_orbit=None, **opt
     phi = normalised_eigenvector(hopf.phi)
     u = np.asarray(hopf.u, dtype=float)
     e = phi.real / (phi.real @ phi.real)
-    orbits = []
+    orbits, predictions = [], []
     for A in (amplitude, amplitude / 2):
         guess = orbits[-1] if orbits else None
-        U0 = u + A * phi.real if guess is None else u + (guess.U0 - u) / 2
-        T = 2 * np.pi / hopf.omega if guess is None else guess.T
-        p = hopf.p if guess is None else guess.p
+        if predict is not None:
+            U0, T, p = predict(A, phi)
+        else:
+            U0 = u + A * phi.real if guess is None else u + (guess.U0 - u) / 2
+            T = 2 * np.pi / hopf.omega if guess is None else guess.T
+            p = hopf.p if guess is None else guess.p
         if orbits:                 # only its U0, T, p are used from here: one map's factors at a time
             orbits[0].trajectory.release()
         orbits.append(solve_orbit(problem, U0, T, p, N, phase=(u, -phi.imag),
                                   constraint=(e, 0.0, 0.0, A + e @ u), **options))
+        if predict is not None:
+            o = orbits[-1]
+            predictions.append({"A": float(A), "p": float(p), "T": float(T),
+                                "p_error": float(p - o.p), "T_error": float(T - o.T),
+                                "u_error": float(np.linalg.norm(U0 - o.U0) / np.linalg.norm(o.U0 - u)),
+                                "newton_iterations": int(o.stats.newton_iterations)})
         if on_orbit is not None:
             on_orbit(A, orbits[-1])
     (o1, o2), A = orbits, amplitude
@@ -108,7 +122,7 @@ def cycle_from_hopf(problem, hopf: HopfPoint, N, amplitude, on_orbit=None, **opt
         raise OrbitError("no real nontrivial multiplier near 1 (is this a Hopf point?)")
     radial = float(real[np.argmin(np.abs(real - 1))])
     return HopfStart(o1, (A, A / 2), (o1.p, o2.p), law, o1.p - law * A ** 2, radial,
-                     "supercritical" if radial < 1 else "subcritical")
+                     "supercritical" if radial < 1 else "subcritical", predictions or None)
 
 
 @dataclass

@@ -162,3 +162,39 @@ def test_brusselator_amplitude_law_against_integration():
     print("amplitude^2 / (b - b0):", slopes, "extrapolated", slope0, "normal form", predicted,
           "l1", nf.l1, "c1", nf.c1)
     assert predicted == pytest.approx(slope0, rel=1e-5)
+
+
+L5, GAMMA = 0.9, 0.6
+
+
+def test_cycle_prediction_against_exact_cycles():
+    """HopfNormalForm.cycle on a flow with exact cycles and non-zero second-order terms:
+    Stuart-Landau with an r^4 term, z' = (mu + i w) z + (l3 + i b3) |z|^2 z + l5 |z|^4 z, and
+    a slaved w' = -gamma w + x^2 (its mean and second harmonic are h11 and h20). A cycle of
+    radius r has mu = -l3 r^2 - l5 r^4, frequency W + b3 r^2 and w = r^2 / (2 gamma) + r^2/2
+    Re(e^{2 i theta} / (gamma + 2 i Omega)) at phase theta. The second-order prediction
+    misses exactly the l5 r^4 in mu and is exact in omega; its state error, relative to the
+    cycle's offset, falls at least like A^2."""
+    x, y, w, mu = sympy.symbols("x y w mu")
+    r2 = x**2 + y**2
+    a, b = mu + L3 * r2 + L5 * r2**2, W + B3 * r2
+    f = [a * x - b * y, b * x + a * y, -GAMMA * w + x**2]
+    problem = SymbolicDAE([x, y, w], mu, [-g for g in f], sympy.eye(3))
+    nf = first_lyapunov(problem, np.zeros(3), 0.0, W)
+    assert abs(nf.h20[2]) > 0.1 and abs(nf.h11[2]) > 0.1      # the slaved variable is in them
+    re_q = nf.q.real
+    theta = np.arctan2(re_q[1], re_q[0])          # the solver's phase: along Re q (q_w = 0)
+    errors = []
+    for A in (0.2, 0.1, 0.05):
+        guess = nf.cycle(A)
+        r = A * np.linalg.norm(re_q)               # <U0, Re q / |Re q|^2> = A on the circle
+        Omega = W + B3 * r**2
+        exact = np.array([r * np.cos(theta), r * np.sin(theta),
+                          r**2 / (2 * GAMMA) + r**2 / 2 * (np.exp(2j * theta) / (GAMMA + 2j * Omega)).real])
+        assert guess["p_offset"] - (-L3 * r**2 - L5 * r**4) == pytest.approx(L5 * r**4, rel=1e-7)
+        assert guess["omega"] == pytest.approx(Omega, rel=1e-10)
+        errors.append(np.linalg.norm(guess["u_offset"] - exact) / np.linalg.norm(exact))
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    # generic: relative error O(A^2); here O(A^3) (measured 3.00), as the one term missed is
+    # Omega's r^2 in w's second harmonic
+    assert errors[-1] < 1e-6 and np.all(orders > 2.5), (errors, orders)

@@ -9,6 +9,7 @@ import time
 import numpy as np
 import pytest
 
+from bifurc.cli import main
 from bifurc.orbit_commands import add_orbit_command, run_orbit
 from bifurc.params import ParameterError
 from taylor import ratios, taylor_remainders
@@ -29,10 +30,17 @@ def test_orbit_command_arguments_and_validation():
     assert (args.multipliers, args.multiplier_radius) == (12, 0.5)       # issue 11: 6 hid a crossing
     for bad in (["--steps", "5"], ["--amplitude", "0"], ["--continue-to", "-1"], ["--ds", "0"], ["--omega", "-2"],
                 ["--orbit-index", "0"], ["--orbit-index", "-1", "--from-orbit", "o.npz"],
-                ["--multipliers", "1"], ["--multiplier-radius", "1"], ["--multiplier-radius", "-0.5"]):
+                ["--multipliers", "1"], ["--multiplier-radius", "1"], ["--multiplier-radius", "-0.5"],
+                ["--re-offset", "0.5"], ["--re-offset", "0", "--from-hopf"]):
         a = parser().parse_args(["orbit", "--re", "430", "--c-lambda", "100", *bad])
         with pytest.raises(ParameterError, match=bad[0][2:]):
             run_orbit(a)
+
+
+def test_amplitude_and_re_offset_exclude_each_other(capsys):
+    assert main(["orbit", "--re", "430", "--c-lambda", "100", "--from-hopf", "--amplitude", "0.1",
+                 "--re-offset", "0.5"]) == 2
+    assert "give --amplitude or --re-offset, not both" in capsys.readouterr().err
 
 
 @pytest.mark.slow
