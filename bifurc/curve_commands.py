@@ -321,5 +321,24 @@ def run_neutral(args):
     summary["resolution"] = resolution_record(ch, "neutral curves")
     if getattr(args, "check_resolution", False):
         from .resolution import check_curve_points
-        summary["resolution"]["check"] = check_curve_points(ch, par, result["curves"])
+        summary["resolution"]["check"] = check_curve_points(
+            ch, par, result["curves"], saved=_saved_check(args.out),
+            on_row=lambda rows: _save_check(args.out, rows))
     return _finish(args, "neutral", summary)
+
+
+def _saved_check(path):
+    """The rows of an earlier --check-resolution of this curves file (finished or not)."""
+    try:
+        with open(path) as f:
+            return json.load(f).get("resolution", {}).get("check") or []
+    except (OSError, ValueError):
+        return []
+
+
+def _save_check(path, rows):
+    """The check's rows so far, in the curves file (an interrupted check keeps them)."""
+    with open(path) as f:
+        record = json.load(f)
+    record.setdefault("resolution", {})["check"] = rows
+    write_json(path, record)

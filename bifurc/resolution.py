@@ -196,12 +196,18 @@ def format_hopf_check(row):
             f"(dRe {row['d_re']:+.3g}, domega {row['d_omega']:+.3g}; {row['seconds']:.0f} s)")
 
 
-def check_curve_points(ch, par, curves, per_curve=3):
+def check_curve_points(ch, par, curves, per_curve=3, saved=(), on_row=None):
     """--check-resolution of neutral curves: `per_curve` points of each (of those with a
     stored state: the first, the last, and between them those nearest evenly spaced values of
     log c_lambda) relocated on the next rung at their own c_lambda. A point two curves share
-    (their common start) is relocated once; the second curve's row says whose it is."""
+    (their common start) is relocated once; the second curve's row says whose it is.
+    saved: rows of an earlier, interrupted check (a row of the same point is taken as it is);
+    on_row(rows): called after every row (to write them at once: a relocation on the next
+    rung of the resolved level is minutes of work)."""
     rows, done = [], {}
+    for row in saved:
+        if "re" in row and "c_lambda" in row:
+            done[(round(row["c_lambda"], 9), round(row["re"], 9))] = row
     for k, b in enumerate(curves):
         stored = sorted(b.states)
         if not stored:
@@ -213,7 +219,9 @@ def check_curve_points(ch, par, curves, per_curve=3):
             u, re, omega = x[:n], float(x[n]), float(x[n + 1])
             c = float(b.params[i])
             key = (round(c, 9), round(re, 9))
-            if key in done:
+            if key in done and done[key]["curve"] == k and done[key]["point"] == i:
+                row = done[key]                    # from the interrupted check
+            elif key in done:
                 row = dict(done[key], curve=k, point=int(i), same_as=[done[key]["curve"], done[key]["point"]])
             else:
                 row = check_hopf(ch, par.replace(c_lambda=c), u, re, omega,
@@ -223,6 +231,8 @@ def check_curve_points(ch, par, curves, per_curve=3):
             shared = f" (curve {row['same_as'][0]}'s point {row['same_as'][1]})" if "same_as" in row else ""
             print(f"  curve {k}, c_lambda {c:.6g}:" + format_hopf_check(row)[1:] + shared, flush=True)
             rows.append(row)
+            if on_row is not None:
+                on_row(rows)
     return rows
 
 

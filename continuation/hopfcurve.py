@@ -108,6 +108,9 @@ class HopfCurveProblem(BorderedCurveBorders):
             if w is not None:
                 self.refined_points += 1
                 return _HopfPoint(J, B, vg[:-1], w[:-1], complex(vg[-1]))
+        # the old reference goes first: two complex LUs of M at once were most of the 22.5 GB
+        # that a Hopf Newton on 492 151 dofs reached before the kernel killed it
+        self._reference = None
         factor = self._reference = self.base.factorize(M)
         vg = factor.solve(e)
         w = factor.solve(e, transpose=True)[:-1]

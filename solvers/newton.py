@@ -107,6 +107,7 @@ def newton(residual, jacobian, x0, *, tol=1e-9, max_iterations=25, blocks=None,
         if row_scaled:
             scale = np.maximum(1.0, ROW_FLOOR / tol * np.asarray(abs(J).sum(axis=1)).ravel())
         t = time.perf_counter()
+        lu = res.factorization = None      # the last LU goes before the next is made (peak memory)
         try:
             lu = factorize(J)
         except Exception as exc:                      # singular Jacobian

@@ -98,3 +98,9 @@ def test_curve_checks_spread_over_log_c_and_relocate_a_shared_start_once(monkeyp
     assert [(r["curve"], r["point"]) for r in rows] == [(0, 0), (0, 2), (0, 7), (1, 0), (1, 2), (1, 4)]
     assert len(calls) == 5 and rows[3]["same_as"] == [0, 0]
     assert rows[3]["rung_re"] == rows[0]["rung_re"]
+    # an interrupted check goes on: the rows it kept are not relocated again
+    calls.clear()
+    written = []
+    again = resolution.check_curve_points(ch, make_parameters(re=484.0, c_lambda=100.0), [down, up],
+                                          saved=rows[:2], on_row=lambda r: written.append(len(r)))
+    assert again == rows and len(calls) == 3 and written == [1, 2, 3, 4, 5, 6]
