@@ -152,8 +152,10 @@ def _start_run(args, command, required):
         budget = args.max_steps if "max_steps" in getattr(args, "given_options", ()) else None
         for key, value in record["arguments"].items():
             setattr(args, key, value)
-        if budget is not None:
-            args.max_steps = budget
+        if budget is not None and budget != record["arguments"].get("max_steps"):
+            # written at once: a run killed before its end must not go back to the old budget
+            args.max_steps = record["arguments"]["max_steps"] = budget
+            write_json(args.resume, record)
         args.out = args.resume
     else:
         if getattr(args, "curve", None) is not None:
