@@ -23,6 +23,7 @@ import numpy as np
 
 from channel.steady import solve_steady
 from channel.transfer import transfer_state
+from solvers.linear import release_unused_analyses
 from solvers.newton import NewtonError
 
 from .channel import Channel
@@ -112,7 +113,9 @@ def relocate_hopf(channel, par, u, re, omega, log=None):
         return {"lost": f"no steady state at Re {re:.6g} on {channel.level} from the moved state "
                         f"({str(err).splitlines()[0]})"}
     problem = ChannelProblem(channel, p, energy=False)
+    release_unused_analyses()           # the steady Jacobian's: the eigen solve is next
     lam = _nearest_pair(problem, u, float(re), omega)
+    release_unused_analyses()           # the shifts': the Hopf system is next
     if lam is None or abs(lam - 1j * omega) > MODE_SEARCH * omega:
         near = "none" if lam is None else f"{lam.real:+.4g}{lam.imag:+.4g}i"
         return {"lost": f"no eigenvalue within {MODE_SEARCH:g} omega of {omega:.6g}i at Re {re:.6g} "

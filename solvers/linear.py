@@ -32,7 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-__all__ = ["factorize", "Factorization", "available_backends", "FACTOR_STATS"]
+__all__ = ["factorize", "Factorization", "available_backends", "FACTOR_STATS", "release_unused_analyses"]
 
 # Counters read by benchmarks and by the continuation cost report.
 FACTOR_STATS = {"factorizations": 0, "factor_seconds": 0.0, "solves": 0, "refinements": 0,
@@ -261,6 +261,18 @@ def _pattern_for(A, complex_):
         while len(_PATTERNS) > 6:                 # keep a few patterns only
             _PATTERNS.pop(next(iter(_PATTERNS)))
     return pat
+
+
+def release_unused_analyses():
+    """Drop every kept PARDISO analysis with no live factorisation; returns how many. Each
+    holds its symbolic factorisation (most of a factorisation's memory), kept so that the
+    next matrix of that pattern skips it. A computation that moves on to other matrices calls
+    this: the Hopf relocation on the next rung of the resolved level (492 151 dofs) was killed
+    at 22.5 GB with the analyses of its steady Jacobian and eigen shifts still kept."""
+    dead = [k for k, p in _PATTERNS.items() if len(p.free) == p.slots]
+    for k in dead:
+        _PATTERNS.pop(k)
+    return len(dead)
 
 
 class PardisoFactorization(Factorization):

@@ -109,3 +109,21 @@ def test_a_factorisation_does_not_depend_on_what_came_before(monkeypatch):
     monkeypatch.setattr(linear, "_PATTERNS", {})
     alone = linear.factorize(family[1]).solve(b)
     assert np.array_equal(after_history, alone)
+
+
+@pytest.mark.skipif("pardiso" not in linear.available_backends(), reason="no MKL")
+def test_release_unused_analyses_keeps_only_the_live_ones(monkeypatch):
+    """Analyses of other sizes and types stay kept after their factorisations die (so that the
+    next matrix of that pattern skips the symbolic step) until release_unused_analyses drops
+    them; a live factorisation keeps its own and still solves."""
+    monkeypatch.setattr(linear, "_PATTERNS", {})
+    A = saddle()
+    b = np.random.default_rng(4).standard_normal(A.shape[0])
+    linear.factorize(A).solve(b)                                   # real, dead at once
+    linear.factorize((A + 0.3j * sp.eye(A.shape[0])).tocsr()).solve(b)   # complex, dead
+    live = linear.factorize(sp.csr_matrix(A + 0.1 * sp.eye(A.shape[0])))
+    assert len(linear._PATTERNS) >= 2
+    assert linear.release_unused_analyses() >= 1
+    assert len(linear._PATTERNS) == 1
+    x = live.solve(b)
+    assert np.linalg.norm((A + 0.1 * sp.eye(A.shape[0])) @ x - b) <= 1e-10 * np.linalg.norm(b) * max(1.0, np.linalg.norm(x))
