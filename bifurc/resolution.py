@@ -207,10 +207,11 @@ def check_curve_points(ch, par, curves, per_curve=3, saved=(), on_row=None):
     saved: rows of an earlier, interrupted check (a row of the same point is taken as it is);
     on_row(rows): called after every row (to write them at once: a relocation on the next
     rung of the resolved level is minutes of work)."""
-    rows, done = [], {}
-    for row in saved:
-        if "re" in row and "c_lambda" in row:
-            done[(round(row["c_lambda"], 9), round(row["re"], 9))] = row
+    rows = []
+
+    def same_point(row, c, re):        # two curves' starts agree to their corrector's 1e-9
+        return abs(row["c_lambda"] - c) <= 1e-9 * (1 + abs(c)) and abs(row["re"] - re) <= 1e-8 * (1 + abs(re))
+    done = [row for row in saved if "re" in row and "c_lambda" in row]
     for k, b in enumerate(curves):
         stored = sorted(b.states)
         if not stored:
@@ -221,16 +222,16 @@ def check_curve_points(ch, par, curves, per_curve=3, saved=(), on_row=None):
             n = ch.model.n
             u, re, omega = x[:n], float(x[n]), float(x[n + 1])
             c = float(b.params[i])
-            key = (round(c, 9), round(re, 9))
-            if key in done and done[key]["curve"] == k and done[key]["point"] == i:
-                row = done[key]                    # from the interrupted check
-            elif key in done:
-                row = dict(done[key], curve=k, point=int(i), same_as=[done[key]["curve"], done[key]["point"]])
+            known = next((r for r in done if same_point(r, c, re)), None)
+            if known is not None and known["curve"] == k and known["point"] == i:
+                row = known                        # from the interrupted check
+            elif known is not None:
+                row = dict(known, curve=k, point=int(i), same_as=[known["curve"], known["point"]])
             else:
                 row = check_hopf(ch, par.replace(c_lambda=c), u, re, omega,
                                  log=lambda m: print(m, file=sys.stderr))
                 row.update(curve=k, point=int(i), c_lambda=c)
-                done[key] = row
+                done.append(row)
             shared = f" (curve {row['same_as'][0]}'s point {row['same_as'][1]})" if "same_as" in row else ""
             print(f"  curve {k}, c_lambda {c:.6g}:" + format_hopf_check(row)[1:] + shared, flush=True)
             rows.append(row)

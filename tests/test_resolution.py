@@ -84,8 +84,9 @@ def test_curve_checks_spread_over_log_c_and_relocate_a_shared_start_once(monkeyp
     def curve(cs, res):
         states = {i: np.r_[np.zeros(n), re, 3.0] for i, re in enumerate(res)}
         return types.SimpleNamespace(params=np.asarray(cs), states=states)
-    down = curve([100, 60, 33, 14, 13.6, 13.5, 13.45, 13.4], [484, 489, 507, 497, 497.3, 497.4, 497.5, 497.6])
-    up = curve([100, 120, 180, 250, 330], [484, 490, 516, 546, 600])
+    down = curve([100, 60, 33, 14, 13.6, 13.5, 13.45, 13.4], [484.2236995593426, 489, 507, 497, 497.3, 497.4, 497.5, 497.6])
+    up = curve([100, 120, 180, 250, 330], [484.2236995595894, 490, 516, 546, 600])
+    # (the dynamic curves' starts, 2.5e-10 apart: they straddle a 9-decimal rounding)
     calls = []
     def fake_check(ch, par, u, re, omega, log=None):
         calls.append((par.c_lambda, re))
