@@ -300,3 +300,22 @@ def test_neutral_zero_hopf_options(tmp_path, capsys):
     with open(out) as f:
         arguments = json.load(f)["arguments"]
     assert arguments["zero_hopf"] is True and arguments["zero_hopf_nev"] == 0
+
+
+def test_a_new_budget_is_in_the_file_before_the_run(tmp_path, monkeypatch):
+    """A run resumed with a new --max-steps that is killed before its end keeps the new budget
+    in the curves file: the next resume must not go back to the old one (it would have
+    extended a curve that the budget had ended)."""
+    import bifurc.curves as curves
+    path = tmp_path / "f.json"
+    path.write_text(json.dumps({"command": "foldcurve", "finished": False, "arguments": {
+        "c_lambda_start": C_START, "c_lambda_stop": C_STOP, "re_start": 195.0, "re_stop": 215.0,
+        "ds": 20.0, "stop_at_cusp": False, "max_steps": 400, "p_e": 1.95, "law": "new",
+        "outlet": "parallel", "wall_mass": 0.0, "wall_damping": 0.0, "mesh": "coarse",
+        "outside_range": False}}))
+
+    def killed(*args, **kwargs):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(curves, "fold_curve_of_channel", killed)
+    assert main(["foldcurve", "--resume", str(path), "--max-steps", "7"]) == 130
+    assert json.loads(path.read_text())["arguments"]["max_steps"] == 7
