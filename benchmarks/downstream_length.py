@@ -55,6 +55,13 @@ def lower_state(level, Ld, outlet, re):
     return ch, par, solve_steady(ch.model, par, transfer_state(coarse.model, ch.model, U)).x
 
 
+def save(row):
+    rows = json.load(open(OUT)) if os.path.exists(OUT) else []
+    rows = [r for r in rows if (r["config"], r["level"]) != (row["config"], row["level"])] + [row]
+    with open(OUT, "w") as f:
+        json.dump(rows, f, indent=1)
+
+
 def run(level, name):
     Ld, outlet, re_scan = config(name)
     t0 = time.perf_counter()
@@ -74,6 +81,9 @@ def run(level, name):
         re_scan = target
     par = par.replace(re=re_scan)
     found = []
+    partial = {"config": name, "Ld": Ld, "outlet": outlet, "level": ch.level, "dofs": int(ch.model.n),
+               "scans": scans, "partial": "the scans; the Hopf relocations had not finished"}
+    save(partial)           # an hour of scanning survives a failed relocation
     for re_est, m in estimates:
         if len(found) == 2:
             break
@@ -94,10 +104,7 @@ if __name__ == "__main__":
     level, names = sys.argv[1], sys.argv[2:]
     for name in names:
         row = run(level, name)
-        rows = json.load(open(OUT)) if os.path.exists(OUT) else []
-        rows = [r for r in rows if (r["config"], r["level"]) != (name, row["level"])] + [row]
-        with open(OUT, "w") as f:
-            json.dump(rows, f, indent=1)
+        save(row)
         print(f"{name}: {row['dofs']} dofs, Hopf " + ", ".join(f"Re {h['re']:.4f} omega {h['omega']:.5f}"
               for h in row["hopf"]) + f"; spacing {np.round(row['omega_spacing'], 3).tolist()}; "
               f"{row['seconds']:.0f} s", flush=True)

@@ -36,7 +36,14 @@ __all__ = ["factorize", "Factorization", "available_backends", "FACTOR_STATS", "
 
 # Counters read by benchmarks and by the continuation cost report.
 FACTOR_STATS = {"factorizations": 0, "factor_seconds": 0.0, "solves": 0, "refinements": 0,
-                "reanalyses": 0, "fallbacks": 0}
+                "reanalyses": 0, "fallbacks": 0, "loose_solves": 0}
+
+# Above this many unknowns SuperLU is no fallback: its COLAMD fill does not fit (measured: a
+# complex Hopf matrix of 480 000 unknowns grew past 13 GB and was still factorising).  There a
+# PARDISO solve whose backward error stays above rtol after refinement is accepted up to
+# LOOSE_RTOL (counted in FACTOR_STATS["loose_solves"], warned once), else LinAlgError.
+SUPERLU_MAX_N = 250_000
+LOOSE_RTOL = 1e-8
 
 
 def _load_mkl():
@@ -149,6 +156,7 @@ class Factorization:
 
 
 _WARNED = []
+_WARNED_LOOSE = []
 
 
 class SuperLUFactorization(Factorization):
@@ -297,10 +305,37 @@ class PardisoFactorization(Factorization):
             self._slot = self._pattern.free.pop(0)
             self._pattern.call(22, self._data, self._slot)
             self._private = True
-            x = self._solve(b, transpose)
-            if np.all(np.isfinite(x)) and np.all(self._backward_error(x, b, transpose) <= self.rtol):
+            x = self._refined(b, transpose)
+            eta = self._backward_error(x, b, transpose)
+            if np.all(np.isfinite(x)) and np.all(eta <= self.rtol):
                 return x
+        if self.shape[0] > SUPERLU_MAX_N:
+            x = self._refined(b, transpose, steps=10)
+            eta = self._backward_error(x, b, transpose)
+            if np.all(np.isfinite(x)) and np.all(eta <= LOOSE_RTOL):
+                FACTOR_STATS["loose_solves"] += 1
+                if not _WARNED_LOOSE:
+                    _WARNED_LOOSE.append(True)
+                    warnings.warn(f"pardiso solve kept backward error {np.max(eta):.1e} > {self.rtol:.0e} after "
+                                  f"refinement; accepted (<= {LOOSE_RTOL:.0e}): SuperLU cannot factorise "
+                                  f"{self.shape[0]} unknowns (counted in FACTOR_STATS['loose_solves'])",
+                                  RuntimeWarning)
+                return x
+            raise np.linalg.LinAlgError(f"linear solve failed: backward error {np.max(eta):.1e} (PARDISO, "
+                                        f"{self.shape[0]} unknowns, too many for the SuperLU fallback); "
+                                        "the matrix is singular or too ill-conditioned")
         return super()._fallback(b, transpose, eta)
+
+    def _refined(self, b, transpose, steps=3):
+        """A solve with up to `steps` iterative refinements (stopping at rtol)."""
+        A = self._A.T if transpose else self._A
+        x = self._solve(b, transpose)
+        for _ in range(steps):
+            if not np.all(np.isfinite(x)) or np.all(self._backward_error(x, b, transpose) <= self.rtol):
+                break
+            x = x + self._solve(np.ascontiguousarray(b - A @ x), transpose)
+            FACTOR_STATS["refinements"] += 1
+        return x
 
     def _solve(self, b, transpose):
         nrhs = 1 if b.ndim == 1 else b.shape[1]

@@ -127,3 +127,40 @@ def test_release_unused_analyses_keeps_only_the_live_ones(monkeypatch):
     assert len(linear._PATTERNS) == 1
     x = live.solve(b)
     assert np.linalg.norm((A + 0.1 * sp.eye(A.shape[0])) @ x - b) <= 1e-10 * np.linalg.norm(b) * max(1.0, np.linalg.norm(x))
+
+
+@pytest.mark.skipif("pardiso" not in linear.available_backends(), reason="no MKL")
+def test_above_the_superlu_limit_a_loose_solve_is_accepted_not_sent_to_superlu(monkeypatch):
+    """A PARDISO solve that cannot reach rtol: below SUPERLU_MAX_N it goes to SuperLU (which
+    at 480 000 unknowns exhausted the memory); above it, after refinement, it is accepted up
+    to LOOSE_RTOL and counted, and SuperLU is never called."""
+    A = saddle()
+    b = np.random.default_rng(2).standard_normal(A.shape[0])
+    calls = []
+    real_superlu = linear.SuperLUFactorization
+
+    class Spy(real_superlu):
+        def _factor(self, M):
+            calls.append(M.shape[0])
+            super()._factor(M)
+    monkeypatch.setattr(linear, "SuperLUFactorization", Spy)
+    monkeypatch.setattr(linear, "_WARNED", [True])
+    # rtol below roundoff: no solve can meet it, every solve takes the fallback path
+    lu = linear.factorize(A, "pardiso", rtol=1e-30)
+    with pytest.raises(np.linalg.LinAlgError):          # SuperLU cannot meet 1e-30 either
+        lu.solve(b)
+    assert calls == [A.shape[0]]
+    calls.clear()
+    monkeypatch.setattr(linear, "SUPERLU_MAX_N", A.shape[0] - 1)
+    monkeypatch.setattr(linear, "_WARNED_LOOSE", [True])
+    before = linear.FACTOR_STATS["loose_solves"]
+    lu = linear.factorize(A, "pardiso", rtol=1e-30)
+    x = lu.solve(b)
+    assert calls == []
+    assert linear.FACTOR_STATS["loose_solves"] == before + 1
+    assert np.linalg.norm(A @ x - b) < 1e-10 * np.linalg.norm(b)
+    monkeypatch.setattr(linear, "LOOSE_RTOL", 1e-30)     # nothing acceptable: an error, not SuperLU
+    lu = linear.factorize(A, "pardiso", rtol=1e-30)
+    with pytest.raises(np.linalg.LinAlgError, match="too many for the SuperLU fallback"):
+        lu.solve(b)
+    assert calls == []
