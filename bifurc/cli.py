@@ -137,6 +137,11 @@ def build_parser():
     p.add_argument("--amplitude", type=float, help="with --start hopf: the largest wall displacement "
                    f"of the eigenvector perturbation (> 0; default {START_AMPLITUDE:g}); start near "
                    "the cycle's own size to reach it quickly")
+    p.add_argument("--band", help="with --start hopf: OMEGA_MAX,N: the eigenvalues searched, 0 <= Im mu "
+                   "<= OMEGA_MAX (N targets; default 1.5,3); the start's pair must be in it (the "
+                   "resolved c_lambda = 100 Hopf mode has omega 3.17: 4,5)")
+    p.add_argument("--omega", type=float, help="with --start hopf: the pair nearest i OMEGA (> 0; "
+                   "default: the least stable pair of the band)")
     until = p.add_mutually_exclusive_group()
     until.add_argument("--periods", type=int, help="stop after N periods of p_mid (not with --t-end)")
     until.add_argument("--t-end", type=float, help="stop at time T (not with --periods)")

@@ -157,25 +157,37 @@ class SaturationTest:
 START_AMPLITUDE = 1e-3      # largest wall displacement of the `hopf` start's perturbation
 
 
-def start_state(channel, par, branch, start, amplitude=START_AMPLITUDE, band=(1.5, 3), log=None):
-    """(U_start, U_steady): the steady state on the branch and the perturbed start."""
+def start_state(channel, par, branch, start, amplitude=START_AMPLITUDE, band=(1.5, 3), omega=None, log=None):
+    """(U_start, U_steady, mu): the steady state on the branch, the perturbed start and, for
+    start = hopf, the eigenvalue whose eigenvector perturbs it: the pair nearest i omega, or
+    without omega the least stable pair of the band 0 <= Im mu <= band[0] (band[1] targets).
+    The band must hold the mode: the default 1.5 misses the resolved c_lambda = 100 Hopf
+    mode (omega 3.17), and the start then excited a slow damped mode instead."""
     from channel.steady import solve_steady
     from .branches import steady_on_branch
     if start not in ("hopf", "perturb"):
         raise ParameterError(f"start must be hopf or perturb (got {start!r})")
     U0 = steady_on_branch(channel, par, branch, log=log)
     if start == "perturb":
-        return solve_steady(channel.model, par.replace(c_lambda=1.01 * par.c_lambda), U0).x, U0
+        return solve_steady(channel.model, par.replace(c_lambda=1.01 * par.c_lambda), U0).x, U0, None
     from .problem import ChannelProblem
     from .stability import spectrum
     sp = spectrum(ChannelProblem(channel, par), U0, par.re, band=band)
     pairs = np.flatnonzero(sp.eigenvalues.imag > 1e-9)
     if not len(pairs):
-        raise ParameterError("start = hopf: no complex eigenvalue found in the band searched")
-    k = pairs[np.argmax(sp.eigenvalues.real[pairs])]
+        raise ParameterError(f"start = hopf: no complex eigenvalue found in the band 0 <= omega <= {band[0]:g}")
+    mu = sp.eigenvalues[pairs]
+    k = pairs[np.argmin(np.abs(mu.imag - omega))] if omega else pairs[np.argmax(mu.real)]
+    lam = complex(sp.eigenvalues[k])
+    if omega and abs(lam.imag - omega) > 0.05 * omega:
+        raise ParameterError(f"start = hopf: no pair near omega = {omega:g} in the band 0 <= omega <= "
+                             f"{band[0]:g} (nearest {lam.real:+.5f} {lam.imag:+.5f}i): widen --band")
+    if log:
+        log(f"  start: the eigenvector of mu = {lam.real:+.6f} {lam.imag:+.6f}i (period {2 * np.pi / lam.imag:.5f}), "
+            f"{'nearest omega = %g' % omega if omega else 'the least stable pair'} of the band 0 <= omega <= {band[0]:g}")
     phi = sp.eigenvectors[:, k].real
     beam = np.abs(phi[channel.model.b_slice][::2]).max()     # displacement dofs
-    return U0 + amplitude / max(beam, 1e-300) * phi, U0
+    return U0 + amplitude / max(beam, 1e-300) * phi, U0, lam
 
 
 def load_checkpoint_meta(path):
@@ -199,7 +211,7 @@ def load_checkpoint_meta(path):
 
 def run_cycle(channel, par, branch="upper", start="perturb", dt=0.01, periods=None, t_end=None,
               out=None, resume=None, callback=None, sat_tol=1e-3, checkpoint_every=50, log=None,
-              on_period=None, amplitude=START_AMPLITUDE):
+              on_period=None, amplitude=START_AMPLITUDE, band=(1.5, 3), omega=None):
     """Integrate from the perturbed steady state; returns a summary dict (see cycle_summary)
     and the TimeResult.  The run is checkpointed in `out` (npz) with its settings in
     `out`.meta.json, and resumes from them with resume=out.  on_period: see SaturationTest."""
@@ -216,12 +228,14 @@ def run_cycle(channel, par, branch="upper", start="perturb", dt=0.01, periods=No
             check_positive("t_end", t_end)
         out = out or "cycle.npz"
         check_positive("amplitude", amplitude)
-        U_start, U0 = start_state(channel, par, branch, start, amplitude, log=log)
+        U_start, U0, lam = start_state(channel, par, branch, start, amplitude, band=band, omega=omega, log=log)
         steady = channel.energy(U0, par)
         meta = {"mesh": channel.level, "channel": channel.spec, "params": channel.params_info(par),
                 "branch": branch,
                 "start": start, "dt": dt, "periods": periods, "t_end": t_end,
                 "amplitude": amplitude if start == "hopf" else None,
+                "band": list(band) if start == "hopf" else None, "omega": omega if start == "hopf" else None,
+                "start_eigenvalue": None if lam is None else [lam.real, lam.imag],
                 "steady": {"observables": channel.observables(U0),
                            "wall": ChannelDAE(channel, par).wall(U0).tolist(),
                            "energy": {k: steady[k] for k in ("P", "F", "D", "P_reaction", "F_volume")}}}
@@ -290,14 +304,15 @@ def cycle_command(args):
     """`bifurc cycle` (arguments in cli.py): checks, --resume refusals, one progress line per
     period on stderr, a failure message naming the checkpoint."""
     from .channel import Channel, channel_of
-    from .commands import _params_from, _print_table, failure_names, note
+    from .commands import _band, _params_from, _print_table, failure_names, note
     from .params import check_level, parameters_from_info
     from .resume_check import cycle_record, refuse_contradictions
     from .storage import write_json
     integrate_cycle = run_cycle
     if args.resume is not None:
         meta = load_checkpoint_meta(args.resume)
-        refuse_contradictions(args, cycle_record(meta))
+        refuse_contradictions(args, cycle_record(meta), normalize={
+            "band": lambda b: _band(b) if isinstance(b, str) else (float(b[0]), int(b[1]))})
         par = parameters_from_info(meta["params"])
         ch = channel_of(meta, par)
         branch, out = meta["branch"], args.resume
@@ -314,6 +329,10 @@ def cycle_command(args):
             if args.start != "hopf":
                 raise ParameterError("--amplitude applies to --start hopf only")
             check_positive("amplitude", args.amplitude)
+        if (args.band is not None or args.omega is not None) and args.start != "hopf":
+            raise ParameterError("--band and --omega apply to --start hopf only")
+        if args.omega is not None:
+            check_positive("omega", args.omega)
         if args.periods is None and args.t_end is None:
             raise ParameterError("cycle needs --periods N (>= 1) or --t-end T (> 0)")
         if args.periods is not None and args.periods < 1:
@@ -344,7 +363,8 @@ def cycle_command(args):
         summary, result = integrate_cycle(ch, par, branch=args.branch, start=args.start, dt=args.dt,
                                           periods=args.periods, t_end=args.t_end, out=out,
                                           resume=args.resume, callback=step, log=note,
-                                          on_period=period, amplitude=args.amplitude or START_AMPLITUDE)
+                                          on_period=period, amplitude=args.amplitude or START_AMPLITUDE,
+                                          band=_band(args.band or "1.5,3"), omega=args.omega)
     s = summary
     rows = [("state", s["state"]), ("stop reason", s["stop_reason"]), ("cycles", s["cycles"]),
             ("period", s["period"]), ("amplitude of p_mid", s["amplitude_p_mid"]),

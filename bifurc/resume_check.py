@@ -168,4 +168,6 @@ def cycle_record(meta):
     rec.update({k: meta[k] for k in ("branch", "start", "dt", "periods", "t_end")})
     if meta.get("amplitude") is not None:
         rec["amplitude"] = meta["amplitude"]
+    if meta.get("band") is not None:
+        rec["band"], rec["omega"] = meta["band"], meta.get("omega")
     return rec

@@ -329,6 +329,7 @@ def compute_cycle(ctx, st, up):
     summary, _ = run_cycle(ctx.channel(i["mesh"]), ctx.par(i["re"]), branch=i["branch"], start=i["start"], dt=i["dt"],
                            periods=i["periods"] or None, t_end=i["t_end"] or None, out=str(path),
                            resume=resume, log=ctx.log, amplitude=i["amplitude"],
+                           band=(float(i["band"][0]), int(i["band"][1])), omega=i["omega"] or None,
                            on_period=lambda k, c, t: ctx.log(f"  period {k}: T = {c['period']:.5f}, "
                                                              f"amplitude of p_mid {c['amplitude']:.3e} (t = {t:.3f})"))
     return {**summary, "files": ["cycle.npz", "cycle.npz.meta.json"]}

@@ -218,5 +218,35 @@ def test_hopf_start_has_the_amplitude_asked_for(coarse):
     scaled so that its largest wall displacement is `amplitude` (bifurc cycle --amplitude)."""
     from bifurc.cycles import start_state
     from bifurc.params import make_parameters
-    U, U0 = start_state(coarse, make_parameters(re=199.0), "upper", "hopf", 1e-5)
+    U, U0, lam = start_state(coarse, make_parameters(re=199.0), "upper", "hopf", 1e-5)
     assert np.abs((U - U0)[coarse.model.b_slice][::2]).max() == pytest.approx(1e-5, rel=1e-12)
+    assert lam.imag > 0
+
+
+def test_hopf_start_takes_the_pair_of_its_band_nearest_omega(monkeypatch):
+    """The start's eigen solve searches the band asked for and perturbs along the pair nearest
+    i omega (else the least stable one): with the old fixed band omega <= 1.5 the c_lambda = 100
+    scene on the resolved level started along a slow damped mode instead of the omega 3.17
+    Hopf mode.  A pair far from omega is refused, naming --band."""
+    from types import SimpleNamespace
+    from bifurc import branches, cycles, stability
+    from bifurc.params import make_parameters
+    n = 6
+    model = SimpleNamespace(b_slice=slice(0, 4), n=n)
+    channel = SimpleNamespace(model=model)
+    mu = np.array([-0.3 + 0.5j, -0.3 - 0.5j, -0.001 + 3.17j, -0.001 - 3.17j, -0.01 + 0.9j, -0.01 - 0.9j])
+    vecs = np.eye(n, dtype=complex) + 0.1
+    asked = []
+
+    def fake_spectrum(problem, u, re, band):
+        asked.append(band)
+        return SimpleNamespace(eigenvalues=mu, eigenvectors=vecs)
+    monkeypatch.setattr(branches, "steady_on_branch", lambda *a, **k: np.zeros(n))
+    monkeypatch.setattr(stability, "spectrum", fake_spectrum)
+    par = make_parameters(re=485.0)
+    _, _, lam = cycles.start_state(channel, par, "lower", "hopf", 1e-5, band=(4.0, 5), omega=3.174)
+    assert lam == mu[2] and asked[-1] == (4.0, 5)
+    _, _, lam = cycles.start_state(channel, par, "lower", "hopf", 1e-5)
+    assert lam == mu[2] and asked[-1] == (1.5, 3)                      # the least stable pair
+    with pytest.raises(cycles.ParameterError, match="widen --band"):
+        cycles.start_state(channel, par, "lower", "hopf", 1e-5, omega=6.0)
