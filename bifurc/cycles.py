@@ -162,7 +162,7 @@ def start_state(channel, par, branch, start, amplitude=START_AMPLITUDE, band=(1.
     start = hopf, the eigenvalue whose eigenvector perturbs it: the pair nearest i omega, or
     without omega the least stable pair of the band 0 <= Im mu <= band[0] (band[1] targets).
     The band must hold the mode: the default 1.5 misses the resolved c_lambda = 100 Hopf
-    mode (omega 3.17), and the start then excited a slow damped mode instead."""
+    mode (omega 3.17), and the start then excited a slow mode (period about 12) instead."""
     from channel.steady import solve_steady
     from .branches import steady_on_branch
     if start not in ("hopf", "perturb"):

@@ -226,7 +226,7 @@ def test_hopf_start_has_the_amplitude_asked_for(coarse):
 def test_hopf_start_takes_the_pair_of_its_band_nearest_omega(monkeypatch):
     """The start's eigen solve searches the band asked for and perturbs along the pair nearest
     i omega (else the least stable one): with the old fixed band omega <= 1.5 the c_lambda = 100
-    scene on the resolved level started along a slow damped mode instead of the omega 3.17
+    scene on the resolved level started along a slow mode instead of the omega 3.17
     Hopf mode.  A pair far from omega is refused, naming --band."""
     from types import SimpleNamespace
     from bifurc import branches, cycles, stability
