@@ -155,9 +155,10 @@ class SaturationTest:
 
 
 START_AMPLITUDE = 1e-3      # largest wall displacement of the `hopf` start's perturbation
+START_BAND = (1.5, 3)       # the `hopf` start's eigen solve: 0 <= omega <= 1.5, 3 targets
 
 
-def start_state(channel, par, branch, start, amplitude=START_AMPLITUDE, band=(1.5, 3), omega=None, log=None):
+def start_state(channel, par, branch, start, amplitude=START_AMPLITUDE, band=START_BAND, omega=None, log=None):
     """(U_start, U_steady, mu): the steady state on the branch, the perturbed start and, for
     start = hopf, the eigenvalue whose eigenvector perturbs it: the pair nearest i omega, or
     without omega the least stable pair of the band 0 <= Im mu <= band[0] (band[1] targets).
@@ -211,7 +212,7 @@ def load_checkpoint_meta(path):
 
 def run_cycle(channel, par, branch="upper", start="perturb", dt=0.01, periods=None, t_end=None,
               out=None, resume=None, callback=None, sat_tol=1e-3, checkpoint_every=50, log=None,
-              on_period=None, amplitude=START_AMPLITUDE, band=(1.5, 3), omega=None):
+              on_period=None, amplitude=START_AMPLITUDE, band=START_BAND, omega=None):
     """Integrate from the perturbed steady state; returns a summary dict (see cycle_summary)
     and the TimeResult.  The run is checkpointed in `out` (npz) with its settings in
     `out`.meta.json, and resumes from them with resume=out.  on_period: see SaturationTest."""
@@ -364,7 +365,7 @@ def cycle_command(args):
                                           periods=args.periods, t_end=args.t_end, out=out,
                                           resume=args.resume, callback=step, log=note,
                                           on_period=period, amplitude=args.amplitude or START_AMPLITUDE,
-                                          band=_band(args.band or "1.5,3"), omega=args.omega)
+                                          band=_band(args.band) if args.band else START_BAND, omega=args.omega)
     s = summary
     rows = [("state", s["state"]), ("stop reason", s["stop_reason"]), ("cycles", s["cycles"]),
             ("period", s["period"]), ("amplitude of p_mid", s["amplitude_p_mid"]),

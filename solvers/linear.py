@@ -108,18 +108,24 @@ class Factorization:
             return x[..., 0] + 1j * x[..., 1]
         FACTOR_STATS["solves"] += 1
         b = np.ascontiguousarray(b, dtype=self.dtype)
+        x, eta = self._refined(b, transpose)      # static pivoting may need the refinement
+        if not np.all(np.isfinite(x)) or np.any(eta > self.rtol):
+            x = self._fallback(b, transpose, eta)
+        return x
+
+    def _refined(self, b, transpose, steps=3):
+        """(x, eta): a solve with up to `steps` iterative refinements, stopping at rtol, and
+        its backward error."""
+        A = self._A.T if transpose else self._A
         x = self._solve(b, transpose)
         eta = self._backward_error(x, b, transpose)
-        A = self._A.T if transpose else self._A
-        for _ in range(3):               # iterative refinement (static pivoting may need it)
+        for _ in range(steps):
             if not np.all(np.isfinite(x)) or np.all(eta <= self.rtol):
                 break
             x = x + self._solve(np.ascontiguousarray(b - A @ x), transpose)
             FACTOR_STATS["refinements"] += 1
             eta = self._backward_error(x, b, transpose)
-        if not np.all(np.isfinite(x)) or np.any(eta > self.rtol):
-            x = self._fallback(b, transpose, eta)
-        return x
+        return x, eta
 
     def _backward_error(self, x, b, transpose):
         """Normwise backward error |Ax - b| / (|A| |x| + |b|) in the max norm: small for a
@@ -305,13 +311,11 @@ class PardisoFactorization(Factorization):
             self._slot = self._pattern.free.pop(0)
             self._pattern.call(22, self._data, self._slot)
             self._private = True
-            x = self._refined(b, transpose)
-            eta = self._backward_error(x, b, transpose)
+            x, eta = self._refined(b, transpose)
             if np.all(np.isfinite(x)) and np.all(eta <= self.rtol):
                 return x
         if self.shape[0] > SUPERLU_MAX_N:
-            x = self._refined(b, transpose, steps=10)
-            eta = self._backward_error(x, b, transpose)
+            x, eta = self._refined(b, transpose, steps=10)
             if np.all(np.isfinite(x)) and np.all(eta <= LOOSE_RTOL):
                 FACTOR_STATS["loose_solves"] += 1
                 if not _WARNED_LOOSE:
@@ -325,17 +329,6 @@ class PardisoFactorization(Factorization):
                                         f"{self.shape[0]} unknowns, too many for the SuperLU fallback); "
                                         "the matrix is singular or too ill-conditioned")
         return super()._fallback(b, transpose, eta)
-
-    def _refined(self, b, transpose, steps=3):
-        """A solve with up to `steps` iterative refinements (stopping at rtol)."""
-        A = self._A.T if transpose else self._A
-        x = self._solve(b, transpose)
-        for _ in range(steps):
-            if not np.all(np.isfinite(x)) or np.all(self._backward_error(x, b, transpose) <= self.rtol):
-                break
-            x = x + self._solve(np.ascontiguousarray(b - A @ x), transpose)
-            FACTOR_STATS["refinements"] += 1
-        return x
 
     def _solve(self, b, transpose):
         nrhs = 1 if b.ndim == 1 else b.shape[1]
