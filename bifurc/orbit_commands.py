@@ -2,7 +2,8 @@
 
     bifurc orbit --re RE --c-lambda CL [--branch lower] [--from-hopf] [--continue-to RE2] [--ds DS]
                  [--grow-to A] [--from-orbit FILE [--orbit-index K]] [--steps N] [--amplitude A]
-                 [--omega W] [--multipliers K] [--multiplier-radius R] [--mesh L] [--out F] [--json F]
+                 [--omega W] [--multipliers K] [--multiplier-radius R] [--method gmres|newton-picard]
+                 [--mesh L] [--out F] [--json F]
     bifurc orbit --resume F [--json F2]
 
 The steady state at RE on the branch and its leading complex eigenpair (ARPACK, band
@@ -69,6 +70,10 @@ def add_orbit_command(sub):
                    "their number (up to 48) until the smallest computed |mu| < R, so that every "
                    "multiplier outside radius R, the trivial one included, is known and no crossing "
                    "of the unit circle is hidden (0 < R < 1; 0: exactly K; default 0.5)")
+    p.add_argument("--method", choices=("gmres", "newton-picard"), default="gmres",
+                   help="shooting Newton: gmres (the bordered system by GMRES, multipliers by ARPACK; "
+                   "default) or newton-picard (the monodromy's dominant subspace by subspace iteration, "
+                   "the rest by Picard iteration, the multipliers from the same subspace)")
     p.add_argument("--band", default="2,5", help="OMEGA_MAX,N: the eigenvalue band 0 <= Im mu <= OMEGA_MAX (N: targets of the strict solve) (default 2,5)")
     p.add_argument("--check-resolution", action="store_true", help="with --from-hopf: locate the "
                    "equations' Hopf point on this mesh and on the next rung (every count x1.25) "
@@ -100,8 +105,9 @@ def _print_orbit(row):
           f"balance of averages {e['average_balance']:+.1e}")
     c = row["cost"]
     if c is not None:
-        print(f"    cost: {c['lu_equivalents']} LU, {c['solves']} solves, {c['gmres_iterations']} GMRES "
-              f"iterations, {c['period_maps']} period maps ({c['seconds']:.1f} s)", flush=True)
+        print(f"    cost: {c['lu_equivalents']} LU, {c['solves']} solves ({c['block_columns']} columns), "
+              f"{c['gmres_iterations']} GMRES / {c['picard_iterations']} Picard iterations, "
+              f"{c['period_maps']} period maps ({c['seconds']:.1f} s)", flush=True)
 
 
 def _print_table(rows):
@@ -116,8 +122,10 @@ def _print_table(rows):
 
 
 def _multiplier_options(args):
-    """solve_orbit's multiplier options from --multipliers and --multiplier-radius."""
-    return dict(n_multipliers=args.multipliers, multiplier_radius=args.multiplier_radius or None)
+    """solve_orbit's method and multiplier options from --method, --multipliers and
+    --multiplier-radius."""
+    return dict(n_multipliers=args.multipliers, multiplier_radius=args.multiplier_radius or None,
+                method=args.method)
 
 
 def _orbit_from_file(args, problem, progress):
@@ -429,6 +437,11 @@ def _progress(info):
     if "gmres_step" in info:
         print(f"    GMRES {info['gmres_step']}: relative residual {info['gmres_residual']:.2e} "
               f"(stops at {info['gmres_rtol']:.1e})", file=sys.stderr, flush=True)
+        return
+    if "picard" in info:
+        lead = ", ".join(f"{abs(m):.4f}" for m in info["leading"])
+        print(f"    Newton-Picard: subspace {info['subspace']} (leading |mu| {lead}), {info['picard']} "
+              "iterations on the complement", file=sys.stderr, flush=True)
         return
     print(f"  Newton {info['iteration']}: max|Phi - U0| = {info['residual']:.3e}, T = {info['T']:.6f}, "
           f"Re = {info['p']:.6g}, {info['gmres']} GMRES iterations so far", file=sys.stderr, flush=True)

@@ -111,11 +111,13 @@ def map_hopf_state(channel, par, U, sp, lam, N, band, log=None):
 
 def orbit_cost(stats, seconds=None, since=None):
     """Cost counts of solvers.orbits.OrbitStats (minus the snapshot `since`, a dict of the
-    same): factorisations (LU equivalents), solves, GMRES iterations, period maps, products."""
+    same): factorisations (LU equivalents), solves (calls; block_columns: their right-hand
+    sides), GMRES and Picard iterations, period maps, products."""
     d = vars(stats)
     since = since or {}
-    out = {k: int(d[k] - since.get(k, 0)) for k in ("factorizations", "solves", "gmres_iterations",
-                                                     "period_maps", "jacobian_products", "newton_iterations")}
+    out = {k: int(d.get(k, 0) - since.get(k, 0)) for k in (
+        "factorizations", "solves", "block_columns", "gmres_iterations", "picard_iterations",
+        "period_maps", "jacobian_products", "newton_iterations", "multiplier_fallbacks")}
     out["lu_equivalents"] = out.pop("factorizations")
     out["seconds"] = seconds
     return out

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize as so
 
+from .newton_picard import DominantSubspace
 from .orbits import OrbitError, solve_orbit
 
 __all__ = ["SavedOrbit", "saved_orbit", "FamilyPoint", "OrbitFamily", "FamilyState", "save_family",
@@ -41,13 +42,15 @@ class SavedOrbit:
     N: int
     multipliers: np.ndarray
     udot_end: np.ndarray           # BDF2 Udot at t = T (the phase reference of a corrector)
+    subspace: object = None        # Newton-Picard's DominantSubspace (the next orbit starts from it)
 
 
 def saved_orbit(orbit):
     """SavedOrbit of an Orbit (or the SavedOrbit itself)."""
     if isinstance(orbit, SavedOrbit):
         return orbit
-    return SavedOrbit(orbit.U0, orbit.T, orbit.p, orbit.N, orbit.multipliers, orbit.trajectory.udot_end)
+    return SavedOrbit(orbit.U0, orbit.T, orbit.p, orbit.N, orbit.multipliers, orbit.trajectory.udot_end,
+                      getattr(orbit, "subspace", None))
 
 
 @dataclass
@@ -131,6 +134,7 @@ def save_family(path, state, family, extra=None):
             "stop_reason": family.stop_reason, "family_stats": family.stats}
     arrays = dict(kind="orbit_family", meta=json.dumps(meta, default=_plain), x=state.x, t=state.t, v=state.v,
                   last_U0=state.orbit.U0, last_udot_end=state.orbit.udot_end,
+                  **({"last_subspace": state.orbit.subspace.V} if getattr(state.orbit, "subspace", None) else {}),
                   U0=np.array([q.U0 for q in pts]).reshape(len(pts), n),
                   special_U0=np.array([o.U0 if o else np.full(n, np.nan) for o in orbits]).reshape(len(orbits), n),
                   special_udot_end=np.array([o.udot_end if o else np.full(n, np.nan) for o in orbits]).reshape(-1, n),
@@ -186,7 +190,8 @@ def load_family(path):
             d["multipliers"] = mu[k + j]
         family.special.append(d)
     last = SavedOrbit(z["last_U0"], meta["last_orbit"]["T"], meta["last_orbit"]["p"], meta["last_orbit"]["N"],
-                      mu[-1], z["last_udot_end"])
+                      mu[-1], z["last_udot_end"],
+                      DominantSubspace(z["last_subspace"], orthonormal=True) if "last_subspace" in z else None)
     state = FamilyState(z["x"], z["t"], z["v"], st["tangent_p"], tuple(st["counts"]), st["ds"], st["s"],
                         st["n_multipliers"], last, st["udot_max"], st["stats"], st["settings"])
     extra = {name[6:]: (str(a) if a.dtype.kind == "U" else a) for name, a in z.items() if name.startswith("extra_")}

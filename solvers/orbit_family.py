@@ -105,7 +105,8 @@ def cycle_from_hopf(problem, hopf: HopfPoint, N, amplitude, on_orbit=None, predi
         if orbits:                 # only its U0, T, p are used from here: one map's factors at a time
             orbits[0].trajectory.release()
         orbits.append(solve_orbit(problem, U0, T, p, N, phase=(u, -phi.imag),
-                                  constraint=(e, 0.0, 0.0, A + e @ u), **options))
+                                  constraint=(e, 0.0, 0.0, A + e @ u),
+                                  subspace=orbits[-1].subspace if orbits else None, **options))
         if predict is not None:
             o = orbits[-1]
             predictions.append({"A": float(A), "p": float(p), "T": float(T),
@@ -293,7 +294,8 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
         """The orbit at arclength sigma from (x, t) and its tangent (oriented along t)."""
         x_pred = x + sigma * t
         o = solve_orbit(problem, x_pred[:n], x_pred[n], x_pred[n + 1], N, phase=(x[:n], v),
-                        constraint=(W[:n] * t[:n], t[n], t[n + 1], float((W * t) @ x) + sigma), **opts)
+                        constraint=(W[:n] * t[:n], t[n], t[n + 1], float((W * t) @ x) + sigma),
+                        subspace=getattr(cur, "subspace", None), **opts)   # Newton-Picard: the last
         if np.max(np.abs(o.trajectory.udots)) < 1e-6 * scale:
             raise OrbitError("collapsed onto an equilibrium (any T is a period there)")
         ud = o.trajectory.udot_end

@@ -30,7 +30,9 @@ Memory: all N + k factorisations are kept (fine for small problems; for large on
 
 Newton on (U0, T): residual Phi(U0, T) - U0 and the phase condition <U0 - U_ref, v_ref> = 0
 (v_ref the reference time derivative), bordered Jacobian [M - I, Phi_T; v_ref^T, 0] solved by
-GMRES; an optional extra linear constraint (amplitude, arclength) frees p.  Converged when
+GMRES (method "gmres") or by Newton-Picard (method "newton-picard", solvers.newton_picard: the
+monodromy's dominant subspace, its complement by Picard iteration); an optional extra linear
+constraint (amplitude, arclength) frees p.  Converged when
 max|Phi(U0, T) - U0| <= tol (period-map tolerance, default 1e-9) and the phase residual is
 below tol.  Floquet multipliers: eigenvalues of M = dPhi/dU0 (dense for n <= multiplier_dense_limit,
 else ARPACK with a LinearOperator: the leading k, or with a radius r as many as it takes for
@@ -47,6 +49,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 from .linear import factorize as sparse_factorize
+from .newton_picard import NewtonPicard, newton_picard_step, start_subspace, subspace_multipliers
 from .timestep import bdf_coefficients, extrapolate
 
 __all__ = ["step_schedule", "Trajectory", "period_map", "Orbit", "OrbitError", "solve_orbit",
@@ -63,9 +66,12 @@ class OrbitStats:
     solves: int = 0
     residual_evaluations: int = 0
     period_maps: int = 0
-    jacobian_products: int = 0
+    jacobian_products: int = 0        # columns: a k-column block product counts k
+    block_columns: int = 0            # right-hand sides of the tangent solves (solves counts calls)
     gmres_iterations: int = 0
     newton_iterations: int = 0
+    picard_iterations: int = 0       # Newton-Picard: iterations on the complement (one product each)
+    multiplier_fallbacks: int = 0    # Newton-Picard: multipliers left to ARPACK (the subspace's did not converge)
 
 
 class _DenseLU:
@@ -177,21 +183,31 @@ class Trajectory:
         self.lus, self.masses, self.dRdp, self.released = [], [], [], True
 
     def tangent(self, dU0, dT=0.0, dp=0.0):
-        """dU_end for perturbations (dU0, dT, dp) of the discrete map (exact linearisation)."""
+        """dU_end for perturbations (dU0, dT, dp) of the discrete map (exact linearisation).
+        A block: dU0 of shape (n, k), dT and dp scalars or k-vectors, gives the k columns by
+        one sweep of block solves (a k-column solve costs far less than k single ones)."""
         if getattr(self, "released", False):
             raise ValueError("this trajectory's factorisations were released (Trajectory.release)")
-        if dp and not self.dRdp:
+        if np.any(dp) and not self.dRdp:
             raise ValueError("this trajectory was computed without with_parameter=True")
-        self.stats.jacobian_products += 1
-        prev, cur = None, np.array(dU0, dtype=float)
+        cur = np.array(dU0, dtype=float)
+        block = cur.ndim == 2
+        dT = np.asarray(dT, dtype=float)
+        dp = np.asarray(dp, dtype=float)
+        if block:
+            dT, dp = np.broadcast_to(dT, cur.shape[1:]), np.broadcast_to(dp, cur.shape[1:])
+        self.stats.jacobian_products += cur.shape[1] if block else 1
+        prev = None
         for i in range(len(self.h)):
             a, g, h = self.alpha[i], self.gamma[i], self.h[i]
             hist = (a + g) * cur - g * prev if self.orders[i] == 2 else a * cur
-            rhs = self.masses[i] @ (hist / h + self.udots[i] * (dT / self.T))
-            if dp:
-                rhs = rhs - dp * self.dRdp[i]
+            ud = np.multiply.outer(self.udots[i], dT) if block else self.udots[i] * dT
+            rhs = self.masses[i] @ (hist / h + ud / self.T)
+            if np.any(dp):
+                rhs = rhs - (np.multiply.outer(self.dRdp[i], dp) if block else dp * self.dRdp[i])
             prev, cur = cur, self.lus[i].solve(rhs)
             self.stats.solves += 1
+            self.stats.block_columns += cur.shape[1] if block else 1
         return cur
 
     @property
@@ -285,6 +301,8 @@ class Orbit:
     multiplier_radius: float = None  # the radius asked for (floquet_multipliers); None: fixed count
     stats: OrbitStats = None
     history: list = field(default_factory=list)   # residual per Newton iteration
+    subspace: object = None          # the monodromy's dominant subspace (method "newton-picard")
+    multiplier_residuals: np.ndarray = None   # relative Ritz residuals (method "newton-picard")
 
     @property
     def states(self):
@@ -335,11 +353,40 @@ def forcing_term(norm_F, tol, gmres_rtol):
     return min(FORCING_MAX, max(gmres_rtol, 0.1 * tol / max(norm_F, tol)))
 
 
+def _gmres_step(traj, F, v, constraint, free_p, n, m, tol, gmres_rtol, gmres_restart, callback, it, stats):
+    """The Newton correction of the bordered shooting system by GMRES (inexact: forcing_term)."""
+    if free_p:
+        cU, cT, cp, value = constraint
+
+    def matvec(x):
+        dU, dT = x[:n], x[n]
+        dp = x[n + 1] if free_p else 0.0
+        out = [traj.tangent(dU, dT, dp) - dU, [v @ dU]]
+        if free_p:
+            out.append([cU @ dU + cT * dT + cp * dp])
+        return np.concatenate(out)
+    op = spla.LinearOperator((m, m), matvec=matvec, dtype=float)
+    count = [0]
+    rtol = forcing_term(float(np.linalg.norm(F)), tol, gmres_rtol)
+
+    def gmres_progress(relres):
+        count[0] += 1
+        if callback and count[0] % GMRES_REPORT_EVERY == 0:
+            callback({"iteration": it, "gmres_step": count[0], "gmres_residual": float(relres),
+                      "gmres_rtol": rtol})
+    dx, info = spla.gmres(op, -F, rtol=rtol, atol=0.0, restart=gmres_restart or min(m, 200),
+                          maxiter=20, callback=gmres_progress, callback_type="pr_norm")
+    stats.gmres_iterations += count[0]
+    stats.newton_iterations += 1
+    return dx
+
+
 def solve_orbit(problem, U0, T, p, N, *, phase=None, constraint=None, tol=1e-9, max_iterations=20,
                 gmres_rtol=1e-10, gmres_restart=None, start_levels=2, step_tol=1e-14, repeats=1,
                 multipliers=True, n_multipliers=6, multiplier_radius=None, max_multipliers=48,
                 multiplier_dense_limit=60, dense_limit=200,
-                factorize=None, stats=None, max_halvings=6, callback=None) -> Orbit:
+                factorize=None, stats=None, max_halvings=6, callback=None,
+                method="gmres", newton_picard=None, subspace=None) -> Orbit:
     """Newton for a periodic orbit: Phi(U0, T, p) = U0, <U0 - U_ref, v_ref> = 0.
 
     phase: (U_ref, v_ref); default U_ref = U0 (the guess) and v_ref = BDF2 Udot(T) of the first map.
@@ -358,14 +405,24 @@ def solve_orbit(problem, U0, T, p, N, *, phase=None, constraint=None, tol=1e-9, 
     max_halvings: step damping (a trial step whose map fails or whose residual grows tenfold
       is halved).  callback(info): progress after every residual evaluation (iteration,
       residual, T, p, GMRES iterations so far), and every GMRES_REPORT_EVERY GMRES iterations
-      (iteration, gmres_step, gmres_residual, gmres_rtol).
+      (iteration, gmres_step, gmres_residual, gmres_rtol); with Newton-Picard after every step
+      (iteration, picard: the step's iterations on the complement, subspace: its dimension,
+      leading: the three largest |mu| of the subspace).
+    method: "gmres" (the bordered system by GMRES, multipliers by ARPACK) or "newton-picard"
+      (solvers.newton_picard: the dominant subspace of the monodromy by subspace iteration,
+      its complement by Picard iteration, the multipliers from the same subspace);
+      newton_picard: its options (NewtonPicard), subspace: a DominantSubspace to start from
+      (a neighbouring orbit's, Orbit.subspace).
     Raises OrbitError if Newton does not reach tol in max_iterations.
     """
+    if method not in ("gmres", "newton-picard"):
+        raise ValueError(f"method must be 'gmres' or 'newton-picard', got {method!r}")
     if not T > 0:
         raise ValueError(f"T (period) must be > 0, got {T!r}")
     if not tol > 0:
         raise ValueError(f"tol must be > 0, got {tol!r}")
     stats = stats if stats is not None else OrbitStats()
+    np_opts = newton_picard if newton_picard is not None else NewtonPicard()
     free_p = constraint is not None
     opts = dict(start_levels=start_levels, step_tol=step_tol, with_parameter=free_p, repeats=repeats,
                 dense_limit=dense_limit, factorize=factorize, stats=stats)
@@ -394,34 +451,41 @@ def solve_orbit(problem, U0, T, p, N, *, phase=None, constraint=None, tol=1e-9, 
             callback({"iteration": it, "residual": res, "T": T, "p": p, "gmres": stats.gmres_iterations})
         if res <= tol and np.max(np.abs(F[n:])) <= tol:
             orbit = Orbit(U, T, p, N, True, res, abs(g), it, traj, stats=stats, history=history)
-            if multipliers:
+            done = False
+            if multipliers and method == "newton-picard" and n > multiplier_dense_limit:
+                nsub = subspace if subspace is not None else start_subspace(traj, np_opts)
+                mu, mres, ritz, done = subspace_multipliers(traj, nsub, np_opts, n_multipliers,
+                                                            multiplier_radius, max_multipliers)
+                if done:
+                    orbit.subspace = ritz
+                    orbit.multipliers, orbit.multiplier_radius = mu, multiplier_radius
+                    orbit.multiplier_residuals = mres
+                    orbit.trivial_error = float(np.min(np.abs(mu - 1)))
+                else:       # the block Arnoldi did not converge them (clustered, non-normal): ARPACK
+                    stats.multiplier_fallbacks += 1
+            if multipliers and not done:
                 _set_multipliers(orbit, n_multipliers, multiplier_dense_limit, multiplier_radius,
                                  max_multipliers)
+            if orbit.subspace is None:
+                orbit.subspace = subspace
             return orbit
         if it == max_iterations:
             break
+        if method == "newton-picard":
+            if subspace is None:
+                subspace = start_subspace(traj, np_opts)
+            rtol = forcing_term(float(np.linalg.norm(F)), tol, gmres_rtol)
+            dx, subspace, info = newton_picard_step(traj, F, v, subspace, np_opts, rtol,
+                                                    constraint if free_p else None)
+            stats.newton_iterations += 1
+            stats.picard_iterations += info["inner"]
+            if callback:
+                callback({"iteration": it, "picard": info["inner"], "subspace": info["dim"],
+                          "leading": info["leading"][:3]})
+        else:
+            dx = _gmres_step(traj, F, v, constraint, free_p, n, m, tol, gmres_rtol, gmres_restart,
+                             callback, it, stats)
 
-        def matvec(x, traj=traj):
-            dU, dT = x[:n], x[n]
-            dp = x[n + 1] if free_p else 0.0
-            out = [traj.tangent(dU, dT, dp) - dU, [v @ dU]]
-            if free_p:
-                out.append([cU @ dU + cT * dT + cp * dp])
-            return np.concatenate(out)
-        op = spla.LinearOperator((m, m), matvec=matvec, dtype=float)
-        count = [0]
-        rtol = forcing_term(float(np.linalg.norm(F)), tol, gmres_rtol)
-
-        def gmres_progress(relres, it=it, rtol=rtol):
-            count[0] += 1
-            if callback and count[0] % GMRES_REPORT_EVERY == 0:
-                callback({"iteration": it, "gmres_step": count[0], "gmres_residual": float(relres),
-                          "gmres_rtol": rtol})
-        dx, info = spla.gmres(op, -F, rtol=rtol, atol=0.0, restart=gmres_restart or min(m, 200),
-                              maxiter=20, callback=gmres_progress, callback_type="pr_norm")
-        stats.gmres_iterations += count[0]
-        stats.newton_iterations += 1
-        del op, matvec
         traj = None                    # free its factorisations before the trial map is built
         # damped: halve the step while the map fails (steps diverge, T <= 0) or the residual
         # grows more than tenfold (Newton from too far)
@@ -432,7 +496,7 @@ def solve_orbit(problem, U0, T, p, N, *, phase=None, constraint=None, tol=1e-9, 
                     raise OrbitError(f"the period became {T1}")
                 trial = None       # drop the last trial (it may be the current map) before the next
                 trial = Trajectory(problem, U1, T1, p1, N, **opts)
-                if np.max(np.abs(trial.U_end - U1)) <= 10 * max(res, tol):
+                if np.max(np.abs(trial.U_end - U1)) <= 10 * max(res, float(np.max(np.abs(F[n:]))), tol):
                     break
             except (OrbitError, np.linalg.LinAlgError, ValueError):
                 pass

@@ -52,3 +52,12 @@ def smooth_beam_mode(model, amplitude, k=1):
     U = np.zeros(model.n)
     U[model.b_slice] = q[model.beam_free]
     return U
+
+
+@pytest.fixture(params=["gmres", "newton-picard"])
+def orbit_method(request, monkeypatch):
+    """Runs a test once per shooting Newton (issue 28: both must give the same orbit on every
+    orbit test): solve_orbit's default method is set for the test's duration."""
+    from solvers.orbits import solve_orbit
+    monkeypatch.setitem(solve_orbit.__kwdefaults__, "method", request.param)
+    return request.param

@@ -11,6 +11,8 @@ from scipy.integrate import solve_ivp
 
 from solvers.orbits import solve_orbit
 
+pytestmark = pytest.mark.usefixtures("orbit_method")   # both shooting Newtons (conftest)
+
 A, B = 1.0, 3.0
 
 

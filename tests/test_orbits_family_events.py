@@ -13,6 +13,8 @@ from solvers.orbit_family import continue_orbits
 from solvers.orbits import solve_orbit
 from test_orbits_hopf_normal_form import StuartLandau
 
+pytestmark = pytest.mark.usefixtures("orbit_method")   # both shooting Newtons (conftest)
+
 
 def test_fold_of_cycles_subcritical_stuart_landau():
     model = StuartLandau(l3=1.0, l5=-1.0, b3=0.5)

@@ -19,6 +19,9 @@ from scipy.optimize import brentq
 from solvers.orbit_events import crossing_value
 from solvers.orbit_family import continue_orbits
 from solvers.orbits import solve_orbit, step_schedule
+import pytest
+
+pytestmark = pytest.mark.usefixtures("orbit_method")   # both shooting Newtons (conftest)
 
 B_PAIR = 2.3
 UNSTABLE = np.log([2.0, 1.9, 1.8, 1.7, 1.6, 1.5]) / (2 * np.pi)     # rates a_j of the masks

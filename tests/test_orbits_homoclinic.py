@@ -17,6 +17,8 @@ from solvers.orbit_events import fit_log_period
 from solvers.orbit_family import HopfPoint, continue_orbits, cycle_from_hopf
 from solvers.orbits import solve_orbit
 
+pytestmark = pytest.mark.usefixtures("orbit_method")   # both shooting Newtons (conftest)
+
 
 class Homoclinic:
     def f(self, u, mu):

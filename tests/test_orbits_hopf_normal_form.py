@@ -16,6 +16,8 @@ from solvers.orbit_family import HopfPoint, cycle_from_hopf
 from solvers.timestep import integrate
 from taylor import ratios, taylor_remainders
 
+pytestmark = pytest.mark.usefixtures("orbit_method")   # both shooting Newtons (conftest)
+
 
 class StuartLandau:
     """ODE form, u = (x, y), R = udot - f(u), p = mu."""

@@ -8,6 +8,9 @@ import numpy as np
 
 from solvers.orbits import solve_orbit
 from test_orbits_hopf_normal_form import StuartLandau
+import pytest
+
+pytestmark = pytest.mark.usefixtures("orbit_method")   # both shooting Newtons (conftest)
 
 
 class CountedLU:

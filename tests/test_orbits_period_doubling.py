@@ -12,6 +12,8 @@ from solvers.orbit_events import crossing_value, locate_crossing
 from solvers.orbit_family import continue_orbits, cycle_from_period_doubling
 from solvers.orbits import Trajectory, solve_orbit
 
+pytestmark = pytest.mark.usefixtures("orbit_method")   # both shooting Newtons (conftest)
+
 A = B = 0.2
 
 

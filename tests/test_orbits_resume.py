@@ -30,6 +30,8 @@ from solvers.orbits import solve_orbit
 from test_orbits_family_events import TwoOscillators
 from test_orbits_hopf_normal_form import StuartLandau
 
+pytestmark = pytest.mark.usefixtures("orbit_method")   # both shooting Newtons (conftest)
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
@@ -198,6 +200,8 @@ sys.path.insert(0, {here!r})
 from test_orbits_resume import CASES
 from solvers.orbit_events import save_family
 from solvers.orbit_family import continue_orbits
+from solvers.orbits import solve_orbit
+solve_orbit.__kwdefaults__["method"] = {method!r}      # the parent test's shooting Newton
 model, start, options = CASES["neimark_sacker"]()
 
 def checkpoint(state, family):
@@ -207,14 +211,14 @@ continue_orbits(model, start(), checkpoint=checkpoint, **options)
 """
 
 
-def test_a_killed_run_resumes_to_the_uninterrupted_family(tmp_path):
+def test_a_killed_run_resumes_to_the_uninterrupted_family(tmp_path, orbit_method):
     """SIGKILL while the family runs (the checkpoint file holds >= 3 points): the file is whole,
     and the resumed family is the uninterrupted one."""
     model, start, options = ns_case()
     reference = continue_orbits(model, start(), **options)
     path = tmp_path / "killed.npz"
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([os.path.dirname(HERE), HERE])}
-    proc = subprocess.Popen([sys.executable, "-c", SCRIPT.format(here=HERE, path=str(path))], env=env,
+    proc = subprocess.Popen([sys.executable, "-c", SCRIPT.format(here=HERE, path=str(path), method=orbit_method)], env=env,
                             stderr=subprocess.PIPE)
     try:
         deadline = time.time() + 120
