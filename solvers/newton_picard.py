@@ -158,8 +158,8 @@ def start_subspace(traj, options: NewtonPicard):
     """The first basis: block Arnoldi from a fixed random block, its leading Ritz vectors."""
     n = traj.states.shape[1]
     mu, Y, _ = block_arnoldi(traj, _fixed_block(n, options.start_dim), options.arnoldi_depth)
-    return DominantSubspace(_real_basis(Y[:, :_keep_count(mu, options.rho, options.guard, options.max_dim)],
-                                        mu[:_keep_count(mu, options.rho, options.guard, options.max_dim)]))
+    k = _keep_count(mu, options.rho, options.guard, options.max_dim)
+    return DominantSubspace(_real_basis(Y[:, :k], mu[:k]))
 
 
 def _schur_rotate(V, W, rho, guard, max_dim):
