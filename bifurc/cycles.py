@@ -155,6 +155,7 @@ class SaturationTest:
 
 
 START_AMPLITUDE = 1e-3      # largest wall displacement of the `hopf` start's perturbation
+START_LINEAR = 1e-3          # a start perturbation larger than this fraction of max|U| is flagged
 START_BAND = (1.5, 3)       # the `hopf` start's eigen solve: 0 <= omega <= 1.5, 3 targets
 
 
@@ -188,7 +189,15 @@ def start_state(channel, par, branch, start, amplitude=START_AMPLITUDE, band=STA
             f"{'nearest omega = %g' % omega if omega else 'the least stable pair'} of the band 0 <= omega <= {band[0]:g}")
     phi = sp.eigenvectors[:, k].real
     beam = np.abs(phi[channel.model.b_slice][::2]).max()     # displacement dofs
-    return U0 + amplitude / max(beam, 1e-300) * phi, U0, lam
+    dU = amplitude / max(beam, 1e-300) * phi
+    size = float(np.abs(dU).max() / max(np.abs(U0).max(), 1e-300))
+    if log:
+        # scaled by wall displacement, a mode with little wall motion (the resolved c_lambda =
+        # 100 family: max|phi| / max|wall| ~ 5e4) gets a large perturbation of the flow
+        log(f"  start: largest wall displacement {amplitude:g}, max|dU| / max|U| = {size:.2e}"
+            + (f" -- outside the linear range; an --amplitude near {amplitude * START_LINEAR / size:.1e} "
+               f"gives {START_LINEAR:g}" if size > START_LINEAR else ""))
+    return U0 + dU, U0, lam
 
 
 def load_checkpoint_meta(path):

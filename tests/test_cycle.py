@@ -218,9 +218,14 @@ def test_hopf_start_has_the_amplitude_asked_for(coarse):
     scaled so that its largest wall displacement is `amplitude` (bifurc cycle --amplitude)."""
     from bifurc.cycles import start_state
     from bifurc.params import make_parameters
-    U, U0, lam = start_state(coarse, make_parameters(re=199.0), "upper", "hopf", 1e-5)
+    lines = []
+    U, U0, lam = start_state(coarse, make_parameters(re=199.0), "upper", "hopf", 1e-5, log=lines.append)
     assert np.abs((U - U0)[coarse.model.b_slice][::2]).max() == pytest.approx(1e-5, rel=1e-12)
     assert lam.imag > 0
+    # the log says how large the start is against the state (a fluid mode can make it large)
+    size = np.abs(U - U0).max() / np.abs(U0).max()
+    assert f"max|dU| / max|U| = {size:.2e}" in lines[-1]
+    assert ("outside the linear range" in lines[-1]) == (size > 1e-3)
 
 
 def test_hopf_start_takes_the_pair_of_its_band_nearest_omega(monkeypatch):
