@@ -225,17 +225,9 @@ def newton_picard_step(traj, F, v, subspace, options, forcing, constraint=None, 
     phi = out[:, p:]                                                   # Phi_T (, Phi_p)
     P = _SplitPreconditioner(V, W, S, phi, v, constraint)
     m = n + 1 + free_p
-    if free_p:
-        cU, cT, cp, _ = constraint
 
-    def matvec(y):
-        x = P.solve(y)
-        dU, dT = x[:n], x[n]
-        dp = x[n + 1] if free_p else 0.0
-        rows = [traj.tangent(dU, dT, dp) - dU, [v @ dU]]
-        if free_p:
-            rows.append([cU @ dU + cT * dT + cp * dp])
-        return np.concatenate(rows)
+    def matvec(y):                                       # J P^{-1} y
+        return traj.bordered_product(P.solve(y), v, constraint)
     count = [0]
 
     def progress(relres):

@@ -210,6 +210,18 @@ class Trajectory:
             self.stats.block_columns += cur.shape[1] if block else 1
         return cur
 
+    def bordered_product(self, x, v, constraint=None):
+        """J x for the bordered shooting matrix J = [[M - I, Phi_T (, Phi_p)], [v^T, 0 (, 0)]
+        (, [c_U^T, c_T, c_p])]: x = (dU, dT (, dp)), constraint = (c_U, c_T, c_p, value) or None."""
+        n = self.states.shape[1]
+        dU, dT = x[:n], x[n]
+        dp = x[n + 1] if constraint is not None else 0.0
+        rows = [self.tangent(dU, dT, dp) - dU, [v @ dU]]
+        if constraint is not None:
+            cU, cT, cp, _ = constraint
+            rows.append([cU @ dU + cT * dT + cp * dp])
+        return np.concatenate(rows)
+
     @property
     def udot_end(self):
         """BDF2 time derivative at t = T (= at t = 0 on a converged orbit)."""
@@ -355,17 +367,8 @@ def forcing_term(norm_F, tol, gmres_rtol):
 
 def _gmres_step(traj, F, v, constraint, free_p, n, m, tol, gmres_rtol, gmres_restart, callback, it, stats):
     """The Newton correction of the bordered shooting system by GMRES (inexact: forcing_term)."""
-    if free_p:
-        cU, cT, cp, value = constraint
-
-    def matvec(x):
-        dU, dT = x[:n], x[n]
-        dp = x[n + 1] if free_p else 0.0
-        out = [traj.tangent(dU, dT, dp) - dU, [v @ dU]]
-        if free_p:
-            out.append([cU @ dU + cT * dT + cp * dp])
-        return np.concatenate(out)
-    op = spla.LinearOperator((m, m), matvec=matvec, dtype=float)
+    op = spla.LinearOperator((m, m), matvec=lambda x: traj.bordered_product(x, v, constraint if free_p else None),
+                             dtype=float)
     count = [0]
     rtol = forcing_term(float(np.linalg.norm(F)), tol, gmres_rtol)
 
