@@ -10,7 +10,10 @@ starts from its parent's Hopf point (state moved by channel.transfer, Newton at 
 parent's Re, then the Hopf system from the parent's omega).  No branch is traced, so a
 variant costs one steady Newton and one Hopf Newton.  A measurement; nothing is tuned.
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/dynamic_resolution.py NAME [NAME ...]
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/dynamic_resolution.py NAME [NAME ...] [--mode=M] [--lyapunov]
+
+--lyapunov also takes the normal form at each located point (bifurc.crossings.lyapunov_data:
+l1, the cycles' law; four LUs more), so that the criticality has a ladder of its own.
 
 Names are keys of VARIANTS; results go to benchmarks/dynamic_resolution.json (rows of the
 names run are replaced), Hopf states to out/resolution/<name>-<mode>.npz (not committed:
@@ -30,7 +33,7 @@ import numpy as np  # noqa: E402
 
 from bifurc.accuracy import Meter, lu_seconds  # noqa: E402
 from bifurc.channel import Channel  # noqa: E402
-from bifurc.crossings import hopf_newton  # noqa: E402
+from bifurc.crossings import hopf_newton, lyapunov_data  # noqa: E402
 from bifurc.params import make_parameters  # noqa: E402
 from bifurc.problem import ChannelProblem  # noqa: E402
 from channel.steady import solve_steady  # noqa: E402
@@ -73,7 +76,7 @@ def parent_state(parent, mode, channel):
     return transfer_state(src.model, channel.model, data["u"]), float(data["re"]), float(data["omega"])
 
 
-def run(name, mode):
+def run(name, mode, lyapunov=False):
     counts, parent = VARIANTS[name]
     t0 = time.perf_counter()
     ch = Channel("fine", counts=counts)
@@ -84,13 +87,14 @@ def run(name, mode):
         U = solve_steady(ch.model, par, U).x
         problem = ChannelProblem(ch, par, energy=False)
         h = hopf_newton(problem, U, re0, omega0)
+        form = lyapunov_data(problem, h.u, h.p, h.omega, h.phi) if lyapunov else {}
     lu = lu_seconds(ch, h.u, par.replace(re=h.p))
     os.makedirs(CACHE, exist_ok=True)
     np.savez(_cache(name, mode), u=h.u, re=h.p, omega=h.omega, counts=np.array(counts))
     return {"name": name, "mode": mode, "counts": list(counts), "parent": parent,
             "dofs": int(ch.model.n), "triangles": int(ch.cmesh.n_triangles),
             "re": h.p, "omega": h.omega, "start": [re0, omega0], "newton_iterations": h.iterations,
-            "y_min": float(ch.observables(h.u)["y_min"]), "setup_seconds": setup, **m.row(lu)}
+            "y_min": float(ch.observables(h.u)["y_min"]), "setup_seconds": setup, **form, **m.row(lu)}
 
 
 if __name__ == "__main__":
@@ -98,11 +102,12 @@ if __name__ == "__main__":
     modes = [a.split("=")[1] for a in sys.argv[1:] if a.startswith("--mode=")] or list(FINE_HOPF)
     for name in names:
         for mode in modes:
-            row = run(name, mode)
+            row = run(name, mode, lyapunov="--lyapunov" in sys.argv)
             rows = json.load(open(OUT)) if os.path.exists(OUT) else []
             rows = [r for r in rows if (r["name"], r["mode"]) != (name, mode)] + [row]
             with open(OUT, "w") as f:
                 json.dump(rows, f, indent=1)
             print(f"{name:>10} {mode}: {row['dofs']:7d} dofs  Re {row['re']:.6f}  omega {row['omega']:.6f}  "
-                  f"Newton {row['newton_iterations']}  {row['seconds']:.0f} s  {row['lu_equivalents']:.1f} LU-eq "
+                  f"Newton {row['newton_iterations']}  " + (f"l1 {row['l1']:+.6e} ({row['criticality']})  " if "l1" in row else "")
+                  + f"{row['seconds']:.0f} s  {row['lu_equivalents']:.1f} LU-eq "
                   f"(LU {row['lu_seconds']:.2f} s)", flush=True)

@@ -134,9 +134,9 @@ def build_parser():
     p.add_argument("--start", default="perturb", help="perturb (c_lambda + 1 %%, default) or hopf")
     p.add_argument("--dt", type=float, default=0.01, help="time step (> 0; default 0.01)")
     from .cycles import START_AMPLITUDE, START_BAND
-    p.add_argument("--amplitude", type=float, help="with --start hopf: the largest wall displacement "
-                   f"of the eigenvector perturbation (> 0; default {START_AMPLITUDE:g}); start near "
-                   "the cycle's own size to reach it quickly")
+    p.add_argument("--amplitude", type=float, help="with --start hopf: the size of the eigenvector "
+                   f"perturbation relative to the state, max|dU| / max|U| (> 0; default {START_AMPLITUDE:g}); "
+                   "start near the cycle's own size to reach it quickly")
     p.add_argument("--band", help="with --start hopf: OMEGA_MAX,N: the eigenvalues searched, 0 <= Im mu "
                    f"<= OMEGA_MAX (N targets; default {START_BAND[0]:g},{START_BAND[1]}); the start's pair must be in it (the "
                    "resolved c_lambda = 100 Hopf mode has omega 3.17: 4,5)")

@@ -154,8 +154,8 @@ class SaturationTest:
         return None
 
 
-START_AMPLITUDE = 1e-3      # largest wall displacement of the `hopf` start's perturbation
-START_LINEAR = 1e-3          # a start perturbation larger than this fraction of max|U| is flagged
+START_AMPLITUDE = 1e-4      # the `hopf` start's perturbation, max|dU| / max|U|
+START_LINEAR = 1e-3         # a start perturbation larger than this fraction of max|U| is flagged
 START_BAND = (1.5, 3)       # the `hopf` start's eigen solve: 0 <= omega <= 1.5, 3 targets
 
 
@@ -188,15 +188,15 @@ def start_state(channel, par, branch, start, amplitude=START_AMPLITUDE, band=STA
         log(f"  start: the eigenvector of mu = {lam.real:+.6f} {lam.imag:+.6f}i (period {2 * np.pi / lam.imag:.5f}), "
             f"{'nearest omega = %g' % omega if omega else 'the least stable pair'} of the band 0 <= omega <= {band[0]:g}")
     phi = sp.eigenvectors[:, k].real
-    beam = np.abs(phi[channel.model.b_slice][::2]).max()     # displacement dofs
-    dU = amplitude / max(beam, 1e-300) * phi
-    size = float(np.abs(dU).max() / max(np.abs(U0).max(), 1e-300))
+    # the size is relative to the state (max|dU| / max|U| = amplitude), not a wall displacement:
+    # the resolved c_lambda = 100 family is a mode of the downstream channel with little wall
+    # motion (max|phi| / max|wall| ~ 5e4), and a wall-scaled start of 1e-5 was a perturbation
+    # of max-norm 0.55 against the state's 3.2, far outside the linear range
+    dU = amplitude * np.abs(U0).max() / max(np.abs(phi).max(), 1e-300) * phi
+    wall = float(np.abs(dU[channel.model.b_slice][::2]).max())     # displacement dofs
     if log:
-        # scaled by wall displacement, a mode with little wall motion (the resolved c_lambda =
-        # 100 family: max|phi| / max|wall| ~ 5e4) gets a large perturbation of the flow
-        log(f"  start: largest wall displacement {amplitude:g}, max|dU| / max|U| = {size:.2e}"
-            + (f" -- outside the linear range; an --amplitude near {amplitude * START_LINEAR / size:.1e} "
-               f"gives {START_LINEAR:g}" if size > START_LINEAR else ""))
+        log(f"  start: max|dU| / max|U| = {amplitude:.2e}, largest wall displacement {wall:.2e}"
+            + (f" -- above {START_LINEAR:g}, likely outside the linear range" if amplitude > START_LINEAR else ""))
     return U0 + dU, U0, lam
 
 

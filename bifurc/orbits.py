@@ -11,6 +11,7 @@ import numpy as np
 
 from solvers import linear
 from solvers.orbit_family import HopfPoint, continue_orbits, cycle_from_hopf, normalised_eigenvector
+from solvers.newton_picard import NewtonPicard, spectral_subspace
 from solvers.orbits import solve_orbit
 from channel.steady import solve_steady
 
@@ -132,6 +133,12 @@ def channel_cycle_from_hopf(problem, U, p, sp, N=100, amplitude=1e-2, tol=1e-8, 
     hopf, lam = hopf_point_from_spectrum(U, p, sp, omega)
     t0 = time.perf_counter()
     predict = None if normal_form is None else normal_form_guess(normal_form, hopf, lam, N)
+    if options.get("method") == "newton-picard" and options.get("subspace") is None:
+        # the first basis from the steady eigenvectors (the cycle is small): multipliers and
+        # splitting start near the dominant subspace instead of from a random block
+        opts = options.get("newton_picard") or NewtonPicard()
+        options["subspace"] = spectral_subspace(sp.eigenvalues, sp.eigenvectors, 2 * np.pi / lam.imag,
+                                                opts.rho, opts.max_dim)
     start = cycle_from_hopf(problem, hopf, N=N, amplitude=amplitude, tol=tol, predict=predict,
                             factorize=problem.factorize, dense_limit=0, **options)
     return start, lam, time.perf_counter() - t0

@@ -128,7 +128,7 @@ SCHEMA = {
     "cycle": {"mesh": STAGE_MESH, "re": _num("> 0", POS), "branch": _choice(("upper", "lower"), "upper"),
               "start": _choice(("perturb", "hopf"), "perturb"), "dt": _num("> 0", POS, 0.01),
               "periods": Opt("integer", 0, ">= 1 (0: none; give periods or t_end)", lambda v: v >= 0),
-              "t_end": _num("> 0 (0: none)", NONNEG, 0.0), "amplitude": _num("> 0", POS, 1e-3),
+              "t_end": _num("> 0 (0: none)", NONNEG, 0.0), "amplitude": _num("> 0", POS, 1e-4),
               "band": _pair("[omega_max >= 0, targets in [1, 50]]",
                             lambda v: len(v) == 2 and v[0] >= 0 and v[1] == int(v[1]) and 1 <= v[1] <= 50, [1.5, 3]),
               "omega": _num(">= 0 (0: the least stable pair of the band)", NONNEG, 0.0)},

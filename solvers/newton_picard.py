@@ -39,7 +39,7 @@ import scipy.linalg as sla
 import scipy.sparse.linalg as spla
 
 __all__ = ["NewtonPicard", "DominantSubspace", "newton_picard_step", "block_arnoldi",
-           "subspace_multipliers"]
+           "spectral_subspace", "subspace_multipliers"]
 
 
 @dataclass
@@ -160,6 +160,31 @@ def start_subspace(traj, options: NewtonPicard):
     mu, Y, _ = block_arnoldi(traj, _fixed_block(n, options.start_dim), options.arnoldi_depth)
     k = _keep_count(mu, options.rho, options.guard, options.max_dim)
     return DominantSubspace(_real_basis(Y[:, :k], mu[:k]))
+
+
+def spectral_subspace(eigenvalues, eigenvectors, T, rho, max_dim=60):
+    """A first basis from a steady state's eigenpairs (lambda, v), for a cycle born at a Hopf
+    point of that state: the monodromy of a small cycle is exp(T J) up to O(amplitude), so
+    its dominant subspace is near the span of the eigenvectors with |exp(lambda T)| >= rho
+    (Re and Im of each complex one; the leading max_dim by |exp(lambda T)|).  This is
+    PDECONT's start at a Hopf point; from a random block the subspace iteration needs many
+    products where the multipliers cluster (medium, c_lambda = 100: twelve above 0.938).
+    None when no eigenpair qualifies."""
+    lam = np.asarray(eigenvalues)
+    mu = np.exp(lam * T)
+    keep = np.flatnonzero((np.abs(mu) >= rho) & (lam.imag >= 0))        # one of each pair
+    if not keep.size:
+        return None
+    keep = keep[np.argsort(-np.abs(mu[keep]))]
+    cols, size = [], 0
+    for j in keep:
+        v = np.asarray(eigenvectors[:, j])
+        pair = abs(lam[j].imag) > 1e-12 * max(1.0, abs(lam[j]))
+        if size + 1 + pair > max_dim:
+            break
+        cols += [np.real(v), np.imag(v)] if pair else [np.real(v * np.exp(-1j * np.angle(v[np.argmax(np.abs(v))])))]
+        size += 1 + pair
+    return DominantSubspace(np.column_stack(cols))
 
 
 def _schur_rotate(V, W, rho, guard, max_dim):

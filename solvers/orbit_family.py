@@ -94,6 +94,7 @@ def cycle_from_hopf(problem, hopf: HopfPoint, N, amplitude, on_orbit=None, predi
     u = np.asarray(hopf.u, dtype=float)
     e = phi.real / (phi.real @ phi.real)
     orbits, predictions = [], []
+    first_subspace = options.pop("subspace", None)       # Newton-Picard's first basis (then recycled)
     for A in (amplitude, amplitude / 2):
         guess = orbits[-1] if orbits else None
         if predict is not None:
@@ -106,7 +107,7 @@ def cycle_from_hopf(problem, hopf: HopfPoint, N, amplitude, on_orbit=None, predi
             orbits[0].trajectory.release()
         orbits.append(solve_orbit(problem, U0, T, p, N, phase=(u, -phi.imag),
                                   constraint=(e, 0.0, 0.0, A + e @ u),
-                                  subspace=orbits[-1].subspace if orbits else None, **options))
+                                  subspace=orbits[-1].subspace if orbits else first_subspace, **options))
         if predict is not None:
             o = orbits[-1]
             predictions.append({"A": float(A), "p": float(p), "T": float(T),

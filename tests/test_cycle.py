@@ -215,17 +215,19 @@ def test_cycles_are_counted_about_the_running_mean():
 
 def test_hopf_start_has_the_amplitude_asked_for(coarse):
     """start = hopf: the steady state plus the least stable complex eigenvector's real part,
-    scaled so that its largest wall displacement is `amplitude` (bifurc cycle --amplitude)."""
+    scaled so that max|dU| / max|U| is `amplitude` (bifurc cycle --amplitude), a measure that
+    suits fluid modes as well as wall modes; the log gives the wall displacement it makes."""
     from bifurc.cycles import start_state
     from bifurc.params import make_parameters
     lines = []
-    U, U0, lam = start_state(coarse, make_parameters(re=199.0), "upper", "hopf", 1e-5, log=lines.append)
-    assert np.abs((U - U0)[coarse.model.b_slice][::2]).max() == pytest.approx(1e-5, rel=1e-12)
+    U, U0, lam = start_state(coarse, make_parameters(re=199.0), "upper", "hopf", 1e-4, log=lines.append)
+    assert np.abs(U - U0).max() / np.abs(U0).max() == pytest.approx(1e-4, rel=1e-12)
     assert lam.imag > 0
-    # the log says how large the start is against the state (a fluid mode can make it large)
-    size = np.abs(U - U0).max() / np.abs(U0).max()
-    assert f"max|dU| / max|U| = {size:.2e}" in lines[-1]
-    assert ("outside the linear range" in lines[-1]) == (size > 1e-3)
+    wall = np.abs((U - U0)[coarse.model.b_slice][::2]).max()
+    assert lines[-1].endswith(f"max|dU| / max|U| = 1.00e-04, largest wall displacement {wall:.2e}")
+    # a start above 1e-3 of the state is flagged as likely nonlinear
+    start_state(coarse, make_parameters(re=199.0), "upper", "hopf", 2e-3, log=lines.append)
+    assert "likely outside the linear range" in lines[-1]
 
 
 def test_hopf_start_takes_the_pair_of_its_band_nearest_omega(monkeypatch):

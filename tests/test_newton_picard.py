@@ -7,7 +7,7 @@ from scipy.integrate import solve_ivp
 from solvers.newton_picard import NewtonPicard
 from solvers.orbits import Trajectory, solve_orbit
 
-from test_orbits_inexact import A, B, DrivenModes
+from test_orbits_inexact import A, B, COUPLING, DrivenModes
 
 N = 200
 
@@ -112,3 +112,39 @@ def test_bad_newton_picard_input_names_the_parameter(start):
         NewtonPicard(rho=1.5)
     with pytest.raises(ValueError, match="max_inner"):
         NewtonPicard(max_inner=0)
+
+
+def test_a_hopf_start_from_the_steady_eigenvectors_needs_fewer_products():
+    """Near a Hopf point the monodromy of the small cycle is exp(T J) up to O(amplitude):
+    spectral_subspace's basis of the steady eigenvectors with |exp(lambda T)| >= rho starts
+    Newton-Picard and its multipliers near the dominant subspace.  The Brusselator's twelve
+    driven modes (damping 0.02 j) put eight multipliers in a cluster in [0.3, 0.9], as the
+    channel's are: from the seed, the orbits and multipliers are those of the random start
+    and of the dense monodromy, for fewer monodromy columns."""
+    from solvers.newton_picard import spectral_subspace
+    from solvers.orbit_family import HopfPoint, cycle_from_hopf
+    model, b = DrivenModesB(), 2.0                     # Brusselator (A = 1): Hopf at b = 1 + A^2
+    u = np.r_[A, b / A, np.zeros(model.L.shape[0])]
+    u[2:] = -np.linalg.solve(model.L, COUPLING * (u[0] - A) * model.drive)
+    lam, vecs = np.linalg.eig(model.df(u, b))
+    k = int(np.argmin(np.abs(lam - 1j * A)))
+    hopf = HopfPoint(u, b, float(lam[k].imag), vecs[:, k])
+    T = 2 * np.pi / hopf.omega
+    seed = spectral_subspace(lam, vecs, T, NewtonPicard().rho)
+    mu_seed = np.exp(lam * T)
+    assert seed.dim == int(np.sum(np.abs(mu_seed) >= 0.5))          # pairs as Re and Im
+    kw = dict(N=N, amplitude=0.05, tol=1e-10, method="newton-picard", n_multipliers=8,
+              multiplier_dense_limit=10)
+    cold = cycle_from_hopf(model, hopf, **kw)
+    warm = cycle_from_hopf(model, hopf, subspace=seed, **kw)
+    for c, w in zip((cold.orbit,), (warm.orbit,)):
+        assert abs(c.p - w.p) < 1e-9 and abs(c.T - w.T) < 1e-9
+        M = Trajectory(model, w.U0, w.T, w.p, N).tangent(np.eye(u.size))
+        exact = np.linalg.eigvals(M)
+        exact = exact[np.argsort(-np.abs(exact))][:8]
+        assert w.stats.multiplier_fallbacks == 0
+        for m in w.multipliers:
+            assert np.min(np.abs(exact - m)) < 1e-7
+    print(f"\nmonodromy columns of the A orbit: {cold.orbit.stats.jacobian_products} from a random "
+          f"block, {warm.orbit.stats.jacobian_products} from the steady eigenvectors")
+    assert warm.orbit.stats.jacobian_products < cold.orbit.stats.jacobian_products
