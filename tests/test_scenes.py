@@ -298,7 +298,8 @@ def test_shipped_scenes_parse_and_plan(path, tmp_path):
 COARSE_WINDOWS = {
     "c100_hopf_cycle": {"branch": {"re_start": 420.0, "re_stop": 440.0, "ds": 1.0},
                         "stability": {"band": [1.5, 3]},
-                        "cycle": {"re": 432.0, "dt": 0.05, "t_end": 35.0}},
+                        # the start along the coarse mode (the shipped omega 3.174 is the resolved one)
+                        "cycle": {"re": 432.0, "dt": 0.05, "t_end": 35.0, "omega": 0.914, "band": [1.5, 3]}},
     "overview": {"neutral": {"re_start": 420.0, "re_stop": 440.0, "c_lambda_range": [80.0, 130.0],
                              "re_max": 1000.0, "band": [1.5, 3], "backend": "arpack", "zero_hopf": False}},
 }
