@@ -14,7 +14,12 @@ whose real part changes sign between two points is relocated by Newton on the Ho
 from the nearer point (bifurc.resolution.relocate_hopf).  Rows are written after every point.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/downstream_trace.py LD RE_START RE_SPECTRA RE_STOP STEP [OMEGA_MAX [LEVEL]]
-Rows go to benchmarks/downstream_trace.json (a row of the same LD and spectra grid is replaced).
+Rows go to benchmarks/downstream_trace.json (a row of the same LD and spectra grid is replaced);
+the states of the spectra points to out/downstream_trace/ (one .npy per Re), so that a
+relocation can be redone without the walk (RELOCATE below).
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/downstream_trace.py relocate LD RE OMEGA [LEVEL]
+relocates the Hopf point near (RE, OMEGA) from the stored state at the nearest stored Re.
 """
 import json
 import os
@@ -28,20 +33,24 @@ sys.path.insert(0, ROOT)
 
 import numpy as np  # noqa: E402
 
+from bifurc.channel import Channel  # noqa: E402
+from bifurc.params import make_parameters  # noqa: E402
 from bifurc.resolution import relocate_hopf  # noqa: E402
 from channel.steady import solve_steady  # noqa: E402
 from solvers.eigen_block import block_band  # noqa: E402
 
 sys.path.insert(0, os.path.join(ROOT, "benchmarks"))
-from downstream_length import lower_state  # noqa: E402
+from downstream_length import C_LAMBDA, lower_state  # noqa: E402
 
 OUT = os.path.join(ROOT, "benchmarks", "downstream_trace.json")
+STATES = os.path.join(ROOT, "out", "downstream_trace")
 STRIP, COARSE_STEP = 0.3, 10.0
 
 
 def save(result):
     rows = json.load(open(OUT)) if os.path.exists(OUT) else []
-    rows = [r for r in rows if (r["Ld"], r.get("grid")) != (result["Ld"], result["grid"])] + [result]
+    key = lambda r: (r["Ld"], r.get("grid"), r.get("level"))      # noqa: E731
+    rows = [r for r in rows if key(r) != key(result)] + [result]
     with open(OUT, "w") as f:
         json.dump(rows, f, indent=1)
 
@@ -67,7 +76,31 @@ def crossings(prev, row):
     return out
 
 
-if __name__ == "__main__":
+def state_path(level, Ld, re):
+    return os.path.join(STATES, f"{level}_Ld{Ld:g}_re{re:.3f}.npy")
+
+
+def relocate(Ld, re, omega, level="dynamic"):
+    """The Hopf point near (re, omega) from the stored state nearest re."""
+    import glob
+    ch = Channel(level, Ld=Ld)
+    par = make_parameters(re=re, c_lambda=C_LAMBDA, outlet="parallel")
+    stored = {float(f.rsplit("_re", 1)[1][:-4]): f for f in glob.glob(state_path(level, Ld, 0.0).replace("re0.000", "re*"))}
+    near = min(stored, key=lambda r: abs(r - re))
+    print(f"relocating near Re {re:g}, omega {omega:g} from the state at Re {near:g}", flush=True)
+    t0 = time.perf_counter()
+    h = relocate_hopf(ch, par.replace(re=near), np.load(stored[near]), re, omega, log=print)
+    if "lost" in h:
+        print(f"lost: {h['lost']}", flush=True)
+    else:
+        print(f"Hopf Re {h['re']:.6f} omega {h['omega']:.7f} ({h['newton_iterations']} Newton, "
+              f"{time.perf_counter() - t0:.0f} s)", flush=True)
+    return h
+
+
+if __name__ == "__main__" and sys.argv[1] == "relocate":
+    relocate(float(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4]), *sys.argv[5:6])
+elif __name__ == "__main__":
     Ld, re0, re_spec, re1, step = (float(x) for x in sys.argv[1:6])
     omega_max = float(sys.argv[6]) if len(sys.argv) > 6 else 3.0
     level = sys.argv[7] if len(sys.argv) > 7 else "dynamic"          # coarse: a quick check of the script
@@ -88,6 +121,8 @@ if __name__ == "__main__":
                "y_min": float(ch.observables(U)["y_min"]), "seconds": time.perf_counter() - t0}
         if re >= re_spec - 1e-9:
             states[re] = U
+            os.makedirs(STATES, exist_ok=True)
+            np.save(state_path(level, Ld, re), U)
             row["pairs"], row["real"] = spectrum_row(ch, par.replace(re=re), U, omega_max)
             lead = ", ".join(f"{m[0]:+.4f}{m[1]:+.4f}i" for m in row["pairs"][:4])
             print(f"Re {re:.3f}: {sol.iterations} Newton, y_min {row['y_min']:.5f}, real {row['real'][:2]}, "

@@ -124,7 +124,7 @@ def relocate_hopf(channel, par, u, re, omega, log=None):
         log(f"  {channel.level}: eigenvalue {lam.real:+.3e}{lam.imag:+.6f}i at Re {re:.6g}; Hopf system ...")
     try:
         h = hopf_newton(problem, u, float(re), float(lam.imag))
-    except NewtonError as err:
+    except (NewtonError, np.linalg.LinAlgError) as err:     # a solve that failed loses the point, not the run
         return {"lost": f"Newton on the Hopf system failed on {channel.level} from the eigenvalue "
                         f"{lam.real:+.4g}{lam.imag:+.4g}i ({str(err).splitlines()[0]})",
                 "start_eigenvalue": [float(lam.real), float(lam.imag)]}

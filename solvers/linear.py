@@ -36,11 +36,16 @@ __all__ = ["factorize", "Factorization", "available_backends", "FACTOR_STATS", "
 
 # Counters read by benchmarks and by the continuation cost report.
 FACTOR_STATS = {"factorizations": 0, "factor_seconds": 0.0, "solves": 0, "refinements": 0,
-                "reanalyses": 0, "fallbacks": 0, "loose_solves": 0}
+                "reanalyses": 0, "fallbacks": 0, "loose_solves": 0, "gmres_iterations": 0}
+
+
+def _count_gmres(_):
+    FACTOR_STATS["gmres_iterations"] += 1
 
 # Above this many unknowns SuperLU is no fallback: its COLAMD fill does not fit (measured: a
 # complex Hopf matrix of 480 000 unknowns grew past 13 GB and was still factorising).  There a
-# PARDISO solve whose backward error stays above rtol after refinement is accepted up to
+# PARDISO solve whose backward error stays above rtol after refinement is corrected by GMRES
+# preconditioned with the factorisation (Factorization._gmres_refined), and accepted up to
 # LOOSE_RTOL (counted in FACTOR_STATS["loose_solves"], warned once), else LinAlgError.
 SUPERLU_MAX_N = 250_000
 LOOSE_RTOL = 1e-8
@@ -126,6 +131,30 @@ class Factorization:
             FACTOR_STATS["refinements"] += 1
             eta = self._backward_error(x, b, transpose)
         return x, eta
+
+    def _gmres_refined(self, b, transpose, x, maxiter=60):
+        """(x, eta): the correction of x by GMRES on A with this factorisation as right
+        preconditioner, column by column, then its backward error. Where plain refinement
+        stalls (static pivoting perturbed a few pivots: A P^-1 = I + a low-rank part of norm
+        near or above 1, so x += P^-1 r no longer contracts) GMRES still converges in about
+        as many iterations as there are perturbed pivots; the residual of A P^-1 y is the
+        true residual of x = P^-1 y, so its test is exact."""
+        A = self._A.T if transpose else self._A
+        n = A.shape[0]
+        op = spla.LinearOperator((n, n), matvec=lambda y: A @ self._solve(np.ascontiguousarray(y), transpose),
+                                 dtype=self.dtype)
+        x = np.array(x, dtype=self.dtype)
+        cols = x.reshape(n, -1)
+        bs = b.reshape(n, -1)
+        for j in range(cols.shape[1]):
+            r = bs[:, j] - A @ cols[:, j]
+            # |r|_2 <= atol implies |r|_inf <= rtol (|A| |x| + |b|) in the max norm
+            atol = 0.5 * self.rtol * (self._norm_inf(transpose) * np.max(np.abs(cols[:, j])) + np.max(np.abs(bs[:, j])))
+            y, _ = spla.gmres(op, r, rtol=0.0, atol=atol, restart=maxiter, maxiter=1,
+                              callback=_count_gmres, callback_type="pr_norm")
+            cols[:, j] = cols[:, j] + self._solve(np.ascontiguousarray(y), transpose)
+        x = cols.reshape(x.shape)
+        return x, self._backward_error(x, b, transpose)
 
     def _backward_error(self, x, b, transpose):
         """Normwise backward error |Ax - b| / (|A| |x| + |b|) in the max norm: small for a
@@ -315,12 +344,15 @@ class PardisoFactorization(Factorization):
             if np.all(np.isfinite(x)) and np.all(eta <= self.rtol):
                 return x
         if self.shape[0] > SUPERLU_MAX_N:
-            x, eta = self._refined(b, transpose, steps=10)
+            x = self._solve(b, transpose)
+            x, eta = self._gmres_refined(b, transpose, x if np.all(np.isfinite(x)) else np.zeros_like(b))
+            if np.all(np.isfinite(x)) and np.all(eta <= self.rtol):
+                return x
             if np.all(np.isfinite(x)) and np.all(eta <= LOOSE_RTOL):
                 FACTOR_STATS["loose_solves"] += 1
                 if not _WARNED_LOOSE:
                     _WARNED_LOOSE.append(True)
-                    warnings.warn(f"pardiso solve kept backward error {np.max(eta):.1e} > {self.rtol:.0e} after "
+                    warnings.warn(f"pardiso solve kept backward error {np.max(eta):.1e} > {self.rtol:.0e} after GMRES "
                                   f"refinement; accepted (<= {LOOSE_RTOL:.0e}): SuperLU cannot factorise "
                                   f"{self.shape[0]} unknowns (counted in FACTOR_STATS['loose_solves'])",
                                   RuntimeWarning)

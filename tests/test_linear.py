@@ -164,3 +164,34 @@ def test_above_the_superlu_limit_a_loose_solve_is_accepted_not_sent_to_superlu(m
     with pytest.raises(np.linalg.LinAlgError, match="too many for the SuperLU fallback"):
         lu.solve(b)
     assert calls == []
+
+
+@pytest.mark.parametrize("shift", [0.0, 0.4j])
+def test_gmres_refinement_corrects_a_factorisation_that_plain_refinement_cannot(shift):
+    """A factorisation of A + E (E of rank 4, as a few perturbed static pivots would make it)
+    used on A: plain iterative refinement diverges (|E P^-1| > 1), GMRES with the same
+    factorisation as right preconditioner meets rtol in about rank(E) iterations, for A and
+    A^T, real and complex (the bordered Hopf solve at 446 240 unknowns, issue 24)."""
+    A = (saddle() + shift * sp.eye(saddle().shape[0])).tocsr()
+    n = A.shape[0]
+    rng = np.random.default_rng(7)
+    E = sp.csr_matrix((50.0 * rng.standard_normal(4), (rng.choice(n, 4, replace=False),) * 2), shape=(n, n))
+
+    class Perturbed(linear.SuperLUFactorization):
+        def _factor(self, M):
+            super()._factor((M + E).tocsr())
+    lu = Perturbed(A, rtol=1e-12)
+    b = rng.standard_normal(n)
+    for transpose in (False, True):
+        x0, eta0 = lu._refined(b.astype(lu.dtype), transpose, steps=10)
+        assert not np.max(eta0) <= 1e-12                 # the case plain refinement cannot do
+        before = linear.FACTOR_STATS["gmres_iterations"]
+        x, eta = lu._gmres_refined(b.astype(lu.dtype), transpose, np.zeros(n, lu.dtype))
+        assert np.max(eta) <= 1e-12
+        assert linear.FACTOR_STATS["gmres_iterations"] - before <= 12
+        M = A.T if transpose else A
+        assert np.linalg.norm(M @ x - b) <= 1e-9 * np.linalg.norm(b) * max(1.0, np.linalg.norm(x))
+        B = np.column_stack([b, 2 * b + 1])              # columns one by one
+        X, eta = lu._gmres_refined(B.astype(lu.dtype), transpose, np.zeros((n, 2), lu.dtype))
+        assert np.max(eta) <= 1e-12 and np.allclose(X[:, 1], 2 * x + lu._gmres_refined(
+            np.ones(n, lu.dtype), transpose, np.zeros(n, lu.dtype))[0], atol=1e-8 * np.abs(X).max())

@@ -55,6 +55,22 @@ def test_a_coarse_hopf_point_is_lost_on_the_next_rung():
     assert "lost" in row and row["rung"] == "custom10x38x68x20", row
 
 
+def test_a_failed_linear_solve_in_the_hopf_newton_loses_the_point_not_the_run(monkeypatch):
+    """The Ld = 50 trace (446 240 unknowns) stopped with a LinAlgError from one bordered
+    solve of the second crossing's Hopf Newton, after the first had been located: that is
+    reported as lost, like a Newton failure."""
+    import bifurc.resolution as resolution
+
+    def failing(*args, **kwargs):
+        raise np.linalg.LinAlgError("linear solve failed: backward error 4.4e-07 (PARDISO)")
+    monkeypatch.setattr(resolution, "hopf_newton", failing)
+    ch = Channel("coarse")
+    par = make_parameters(re=429.832601, c_lambda=100.0)
+    U = ch.steady(par, branch="lower").U
+    out = resolution.relocate_hopf(ch, par, U, 429.832601, 0.914448)
+    assert "backward error 4.4e-07" in out["lost"] and "start_eigenvalue" in out
+
+
 def test_stability_checks_its_eigenvalues_on_the_next_rung(tmp_path, capsys):
     """bifurc stability --check-resolution on coarse, c_lambda 1600, Re 199, upper branch: the
     note line in the output and the JSON, and the wall mode on coarse*1.25 within 1e-3 of
