@@ -55,12 +55,13 @@ def lyapunov_data(problem, u, p, omega, phi):
     """{l1, c1, law, criticality} of the Hopf point (continuation.normalform; four LUs), or
     {lyapunov_error} when the problem has no second derivatives or the solve fails: the
     located point is kept either way."""
-    if not hasattr(problem, "second_derivative"):
-        return {"lyapunov_error": "the problem has no second_derivative"}
+    for name in ("second_derivative", "third_derivative"):
+        if not hasattr(problem, name):
+            return {"lyapunov_error": f"the problem has no {name}"}
     from continuation.normalform import first_lyapunov
     try:
         nf = first_lyapunov(problem, u, p, omega, q=phi)
-    except (RuntimeError, ArithmeticError, np.linalg.LinAlgError, ValueError) as err:
+    except (RuntimeError, ArithmeticError, np.linalg.LinAlgError, ValueError, TypeError) as err:
         return {"lyapunov_error": f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"}
     return {"l1": nf.l1, "c1": [nf.c1.real, nf.c1.imag], "law": nf.law, "criticality": nf.criticality}
 

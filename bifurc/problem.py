@@ -9,13 +9,16 @@ powers only, so R, J and R_p extend analytically to complex arguments and
     d/de J(u + e du, p + e dp) = Im J(u + i h du, p + i h dp) / h + O(h^2)
 with no subtraction: at h = 1e-30 the O(h^2) term is far below round-off, so this is the
 exact derivative to machine precision (forward-mode differentiation), not a difference
-quotient.  tests/test_problem.py checks it against a Taylor expansion.
+quotient.  tests/test_problem.py checks it against a Taylor expansion.  The third
+derivative J_uu[x, y] (the Hopf normal form's) and the second derivative of the mass
+action come the same way (continuation.complexstep).
 """
 from __future__ import annotations
 
 import numpy as np
 import scipy.sparse as sp
 
+from continuation.complexstep import complex_step, symmetric_second
 from solvers.linear import factorize
 
 COMPLEX_STEP = 1e-30
@@ -81,6 +84,18 @@ class ChannelProblem:
                                 f"state, so its complex-step derivative is lost (an assembly that drops "
                                 f"the imaginary part)")
         return self._scaled((dJ.imag / h).tocsr()), self._scaled(dRp.imag / h)
+
+    def third_derivative(self, u, p, x, y):
+        """J_uu[x, y] for real x, y: a second-order complex step of the Jacobian
+        (continuation.complexstep: no subtraction, about 1e-12 relative)."""
+        par = self.par(p)
+        return self._scaled(symmetric_second(lambda uc: self.model.jacobian(uc, None, par), u, x, y).tocsr())
+
+    def mass_second_derivative(self, u, p, v, c):
+        """d/du (d/du (B(u) v))[c] for real v, c: a complex step of mass_derivative (exact)."""
+        par = self.par(p)
+        return self._scaled(complex_step(lambda uc: self.model.jacobian(uc, v, par) - self.model.jacobian(uc, None, par),
+                                         u, c).tocsr())
 
     def inner_weights(self):
         """Arclength weights: RMS over the fluid unknowns plus BEAM_WEIGHT times the RMS over

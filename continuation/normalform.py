@@ -33,11 +33,14 @@ state is u0 + A Re(q) at its phase (cycle_from_hopf's amplitude A) has A = 2 eps
 p - p0 = a A^2 has a = p2 / 4.
 
 Derivatives: F''(a, b) = J_u[a] b with J_u[a] exact from problem.second_derivative (complex
-step in the channel); F'''(a, a, b) = J_uu[a, a] b by central differences of those exact
-second derivatives (polarisation for complex directions), error O(h^2); B'(a)[b] from
-problem.mass_derivative (exact: the residual is linear in u'), B''(a, c)[b] by central
-differences of it.  Cost: four LUs (two complex bordered ones for the eigenvectors, one
-complex for h20, one real for h11 and u0') and about 30 assemblies.
+step in the channel); F'''(a, a, b) = J_uu[a, a] b from problem.third_derivative(u, p, x, y)
+= J_uu[x, y] for real x, y (polarisation for complex directions; in the channel a second-order
+complex step, continuation.complexstep: no cancellation, accurate to about 1e-12); B'(a)[b]
+from problem.mass_derivative (exact: the residual is linear in u'), B''(a, c)[b] from
+problem.mass_second_derivative(u, p, b, c) = d/du (d/du (B(u) b))[c] (in the channel a
+complex step of mass_derivative: exact).  No finite differences.  Cost: four LUs (two
+complex bordered ones for the eigenvectors, one complex for h20, one real for h11 and u0')
+and about 30 assemblies.
 """
 from __future__ import annotations
 
@@ -47,8 +50,6 @@ import numpy as np
 import scipy.sparse as sp
 
 __all__ = ["HopfNormalForm", "first_lyapunov"]
-
-STEP = 1e-5        # central-difference step of the third derivatives, relative to |u|_inf
 
 
 @dataclass
@@ -136,15 +137,13 @@ class _Derivatives:
 
     def __init__(self, problem, u, p):
         self.problem, self.u, self.p = problem, u, p
-        self.h = STEP * max(1.0, float(np.max(np.abs(u))))
         self._dJ = {}
 
-    def dJ(self, x, at=None):
-        """J_u[x] (x real) at u + at (default u)."""
-        key = (x.tobytes(), None if at is None else at.tobytes())
+    def dJ(self, x):
+        """J_u[x] (x real)."""
+        key = x.tobytes()
         if key not in self._dJ:
-            u = self.u if at is None else self.u + at
-            self._dJ[key] = self.problem.second_derivative(u, self.p, x, 0.0)[0]
+            self._dJ[key] = self.problem.second_derivative(self.u, self.p, x, 0.0)[0]
         return self._dJ[key]
 
     def F2(self, a, b):
@@ -153,36 +152,33 @@ class _Derivatives:
         return Ja @ b
 
     def _J2(self, x, y):
-        """J_uu[x, y] (x, y real) by central differences of the exact J_u[x] along y."""
-        t = self.h / max(float(np.max(np.abs(y))), 1e-300)
-        return (self.dJ(x, t * y) - self.dJ(x, -t * y)) / (2 * t)
+        """J_uu[x, y] (x, y real), from the problem."""
+        return self.problem.third_derivative(self.u, self.p, x, y)
 
     def F3(self, a, c):
         """F'''(a, a, c) for complex a, by the symmetric bilinear J_uu."""
         xr, xi = a.real, a.imag
-        Jaa = self._J2(xr, xr) - self._J2(xi, xi) + 1j * (self._J2(xr, xi) + self._J2(xi, xr))
+        Jaa = self._J2(xr, xr) - self._J2(xi, xi) + 2j * self._J2(xr, xi)
         return Jaa @ c
 
-    def K(self, b, at=None):
-        """d/du (B(u) b) (a matrix) at u + at, for complex b."""
-        u = self.u if at is None else self.u + at
+    def K(self, b):
+        """d/du (B(u) b) (a matrix), for complex b."""
         md = self.problem.mass_derivative
         if not np.iscomplexobj(b):
-            return md(u, self.p, b)
-        return md(u, self.p, b.real) + 1j * md(u, self.p, b.imag)
+            return md(self.u, self.p, b)
+        return md(self.u, self.p, b.real) + 1j * md(self.u, self.p, b.imag)
 
     def B1(self, a, b):
         """B'(a)[b] = d/du (B(u) b)[a]."""
         return self.K(b) @ a
 
     def B2(self, a, c, b):
-        """B''(a, c)[b] = d^2/du^2 (B(u) b)[a, c], central differences along Re c and Im c."""
+        """B''(a, c)[b] = d^2/du^2 (B(u) b)[a, c], for complex a, b, c."""
         out = 0
-        for part, factor in ((c.real, 1.0), (c.imag, 1j)):
-            if not np.any(part):
-                continue
-            t = self.h / float(np.max(np.abs(part)))
-            out = out + factor * ((self.K(b, t * part) - self.K(b, -t * part)) @ a) / (2 * t)
+        for cpart, cf in ((c.real, 1.0), (c.imag, 1j)):
+            for bpart, bf in ((b.real, 1.0), (b.imag, 1j)):
+                if np.any(cpart) and np.any(bpart):
+                    out = out + cf * bf * (self.problem.mass_second_derivative(self.u, self.p, bpart, cpart) @ a)
         return out
 
 
@@ -190,10 +186,16 @@ def first_lyapunov(problem, u, p, omega, q=None) -> HopfNormalForm:
     """The normal form of the Hopf point (u, p, omega > 0) of problem (module notes).
 
     problem: jacobian(u, p) = F_u, mass(u, p) = B(u), dparam(u, p) = F_p,
-    second_derivative(u, p, du, dp) -> (d/de J, d/de F_p) exact, factorize(A) (complex A),
-    and mass_derivative(u, p, v) = d/du (B(u) v) (a constant mass without it).
+    second_derivative(u, p, du, dp) -> (d/de J, d/de F_p) exact, third_derivative(u, p, x, y)
+    -> J_uu[x, y], factorize(A) (complex A), and mass_derivative(u, p, v) = d/du (B(u) v) with
+    mass_second_derivative(u, p, v, c) = d/du (d/du (B(u) v))[c] (a constant mass without
+    them).  TypeError when the problem lacks a derivative the normal form needs.
     q: an approximation of the critical eigenvector ((J + i omega B) q = 0), else found."""
     u = np.asarray(u, dtype=float)
+    for name in ("second_derivative", "third_derivative") + (
+            ("mass_second_derivative",) if hasattr(problem, "mass_derivative") else ()):
+        if not callable(getattr(problem, name, None)):
+            raise TypeError(f"the Hopf normal form needs problem.{name}")
     J, B = problem.jacobian(u, p), problem.mass(u, p)
     if not hasattr(problem, "mass_derivative"):
         problem = _ConstantMass(problem, u.size)
@@ -235,4 +237,7 @@ class _ConstantMass:
         return getattr(self._problem, name)
 
     def mass_derivative(self, u, p, v):
+        return self._zero
+
+    def mass_second_derivative(self, u, p, v, c):
         return self._zero

@@ -19,6 +19,9 @@ and optionally
         assumed independent of p.
     mass_derivative(u, p, v) -> sparse (n, n)
         d/du (B(u) v) for a real vector v; without it B is taken as independent of u.
+    third_derivative(u, p, x, y), mass_second_derivative(u, p, v, c) -> sparse (n, n)
+        J_uu[x, y] and d/du (d/du (B(u) v))[c] for the Hopf normal form (Bautin points);
+        without them by complex steps (continuation.complexstep).
     factorize(A) -> object with .solve(b, transpose=False)
         sparse direct factorisation; "transpose" solves with A^T (not A^H). Hopf curves
         factorise complex matrices: a factorize given here must accept them
@@ -36,6 +39,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+
+from .complexstep import complex_step, symmetric_second
 
 __all__ = ["TwoParameterProblem", "ComplexSuperLU", "LowRankBorderedFactorization",
            "COMPLEX_STEP", "BorderedCurveBorders", "SliceAtP2"]
@@ -124,6 +129,28 @@ class TwoParameterProblem:
             r = np.asarray(self.problem.dparam(uc, pc, i)).ravel()
             dRp.append(r.imag / h if np.iscomplexobj(r) else np.zeros(self.n))
         return dJ.tocsr(), tuple(dRp)
+
+    def third_derivative(self, u, p, x, y):
+        """J_uu[x, y] for real x, y: the problem's third_derivative, else a second-order
+        complex step of its jacobian (continuation.complexstep; the analytic extension the
+        complex-step second derivative needs)."""
+        p = np.asarray(p, dtype=float)
+        fn = getattr(self.problem, "third_derivative", None)
+        if fn is not None:
+            return _sparse(fn(u, p, x, y)).astype(float)
+        return _sparse(symmetric_second(lambda uc: _sparse(self.problem.jacobian(uc, p)), u, x, y))
+
+    def mass_second_derivative(self, u, p, v, c):
+        """d/du (d/du (B(u) v))[c] for real v, c: the problem's, else a complex step of its
+        mass_derivative (zero without one: B constant)."""
+        p = np.asarray(p, dtype=float)
+        fn = getattr(self.problem, "mass_second_derivative", None)
+        if fn is not None:
+            return _sparse(fn(u, p, v, c)).astype(float)
+        md = getattr(self.problem, "mass_derivative", None)
+        if md is None:
+            return sp.csr_matrix((self.n, self.n))
+        return _sparse(complex_step(lambda uc: _sparse(md(uc, p, v)), u, c))
 
     def second_derivative_complex(self, u, p, v):
         """The same along a complex state direction v, by linearity (two real directions)."""
@@ -324,6 +351,12 @@ class SliceAtP2:
     def second_derivative(self, u, p, du, dp):
         dJ, dRp = self.base.second_derivative(u, self._p(p), du, (float(dp), 0.0))
         return dJ, dRp[0]
+
+    def third_derivative(self, u, p, x, y):
+        return self.base.third_derivative(u, self._p(p), x, y)
+
+    def mass_second_derivative(self, u, p, v, c):
+        return self.base.mass_second_derivative(u, self._p(p), v, c)
 
     def factorize(self, A):
         return self.base.factorize(A)

@@ -187,6 +187,67 @@ def test_channel_problem_mass_derivative_taylor(steady_state, channel):
         assert all(3.6 < q < 4.4 for q in ratios(rem)), (scaled, ratios(rem))
 
 
+def test_channel_problem_third_derivatives_taylor(steady_state, channel):
+    """ChannelProblem.third_derivative(u, p, x, y) = J_uu[x, y] and mass_second_derivative(u,
+    p, v, c) = d/du (d/du (B(u) v))[c], which the Hopf normal form needs (complex steps,
+    continuation.complexstep): the derivatives of second_derivative (Taylor ratios ~4) and
+    of mass_derivative, J_uu symmetric, with and without a row scaling."""
+    from bifurc.params import make_parameters
+    from bifurc.problem import ChannelProblem
+    st = steady_state("coarse", 200.0)
+    rng = np.random.default_rng(5)
+    n = st.U.size
+    x, y, c = (1e-2 * rng.standard_normal(n) for _ in range(3))
+    v, w = rng.standard_normal(n), rng.standard_normal(n)      # the forms are linear in these
+    for scaled in (False, True):
+        problem = ChannelProblem(channel("coarse"), make_parameters(re=200.0, c_lambda=1600.0))
+        if scaled:
+            problem.row_scale = 1.0 + rng.random(n)
+        Jxy = problem.third_derivative(st.U, 200.0, x, y)
+        _, rem = taylor_remainders(lambda z: problem.second_derivative(z, 200.0, x, 0.0)[0] @ w, st.U, y,
+                                   Jxy @ w, eps0=1e-1)
+        assert rem[0] > 1e-10
+        assert all(3.6 < q < 4.4 for q in ratios(rem)), (scaled, ratios(rem))
+        Jyx = problem.third_derivative(st.U, 200.0, y, x)
+        assert abs(Jxy - Jyx).max() <= 1e-9 * abs(Jxy).max()
+        K2 = problem.mass_second_derivative(st.U, 200.0, v, 10 * c)
+        # B(u) v is quadratic in u here (the spine map is linear in the wall), so the
+        # first-order remainder of d/du (B(u) v) sits at the rounding of the two Jacobians
+        # whose difference mass_derivative is (~2e-11), for every eps: a wrong K2 would
+        # leave a remainder of order eps |K2 w|
+        eps, rem = taylor_remainders(lambda z: problem.mass_derivative(z, 200.0, v) @ w, st.U, 10 * c, K2 @ w,
+                                     eps0=1e-1)
+        first = np.linalg.norm(K2 @ w)
+        assert first > 1.0
+        assert all(r <= 1e-8 * e * first for e, r in zip(eps, rem)), (scaled, rem)
+
+
+def test_second_complex_step_is_accurate_to_rounding():
+    """continuation.complexstep on f(u) = exp(u0) sin(u1) u2^3 (vector-valued, analytic):
+    f''[x, y] against the exact bilinear form, to 1e-11, and a real assembly refused."""
+    from continuation.complexstep import complex_step, symmetric_second
+
+    def f(u):
+        return np.array([np.exp(u[0]) * np.sin(u[1]) * u[2] ** 3, u[0] * u[1] / u[2]])
+
+    def hessians(u):
+        e, s, co, z = np.exp(u[0]), np.sin(u[1]), np.cos(u[1]), u[2]
+        H0 = np.array([[e * s * z**3, e * co * z**3, 3 * e * s * z**2],
+                       [e * co * z**3, -e * s * z**3, 3 * e * co * z**2],
+                       [3 * e * s * z**2, 3 * e * co * z**2, 6 * e * s * z]])
+        H1 = np.array([[0, 1 / z, -u[1] / z**2], [1 / z, 0, -u[0] / z**2],
+                       [-u[1] / z**2, -u[0] / z**2, 2 * u[0] * u[1] / z**3]])
+        return H0, H1
+    u = np.array([0.3, 1.1, 0.8])
+    x, y = np.array([1.0, -2.0, 0.5]), np.array([0.2, 0.7, -1.3])
+    H0, H1 = hessians(u)
+    exact = np.array([x @ H0 @ y, x @ H1 @ y])
+    assert np.max(np.abs(symmetric_second(f, u, x, y) - exact)) <= 1e-11 * np.max(np.abs(exact))
+    assert np.max(np.abs(symmetric_second(f, u, x, x) - [x @ H0 @ x, x @ H1 @ x])) <= 1e-11 * 10
+    with pytest.raises(TypeError, match="came back real"):
+        complex_step(lambda z: np.real(f(z)), u, x)
+
+
 def test_a_curve_file_of_a_killed_run_is_continued_not_taken_as_finished(tmp_path):
     """bifurc.curves reads each curve's checkpoint before a (resumed) neutral or fold-curve
     run: a file whose stop_reason is still "running" (the process was killed between two

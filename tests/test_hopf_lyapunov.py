@@ -30,6 +30,9 @@ class SymbolicDAE:
         du = sympy.Matrix(sympy.symbols(f"d0:{n}"))
         dJ = sympy.Matrix(n, n, lambda i, j: sum(sympy.diff(J[i, j], u[k]) * du[k] for k in range(n)))
         K = (B * v).jacobian(u)
+        dy = sympy.Matrix(sympy.symbols(f"e0:{n}"))
+        ddJ = sympy.Matrix(n, n, lambda i, j: sum(sympy.diff(dJ[i, j], u[k]) * dy[k] for k in range(n)))
+        dK = sympy.Matrix(n, n, lambda i, j: sum(sympy.diff(K[i, j], u[k]) * dy[k] for k in range(n)))
         args = (list(u), p)
         self._F = sympy.lambdify(args, F, "numpy")
         self._J = sympy.lambdify(args, J, "numpy")
@@ -38,6 +41,8 @@ class SymbolicDAE:
         self._Jp = sympy.lambdify(args, J.diff(p), "numpy")
         self._dJ = sympy.lambdify((list(u), p, list(du)), dJ, "numpy")
         self._K = sympy.lambdify((list(u), p, list(v)), K, "numpy")
+        self._ddJ = sympy.lambdify((list(u), p, list(du), list(dy)), ddJ, "numpy")
+        self._dK = sympy.lambdify((list(u), p, list(v), list(dy)), dK, "numpy")
         self.n = n
 
     def _m(self, f, *a):
@@ -61,6 +66,12 @@ class SymbolicDAE:
 
     def mass_derivative(self, u, p, v):
         return self._m(self._K, list(u), p, list(v))
+
+    def third_derivative(self, u, p, x, y):
+        return self._m(self._ddJ, list(u), p, list(x), list(y))
+
+    def mass_second_derivative(self, u, p, v, c):
+        return self._m(self._dK, list(u), p, list(v), list(c))
 
     def factorize(self, A):
         return ComplexSuperLU(sp.csc_matrix(A, dtype=complex))
