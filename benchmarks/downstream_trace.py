@@ -18,8 +18,9 @@ Rows go to benchmarks/downstream_trace.json (a row of the same LD and spectra gr
 the states of the spectra points to out/downstream_trace/ (one .npy per Re), so that a
 relocation can be redone without the walk (RELOCATE below).
 
-    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/downstream_trace.py relocate LD RE OMEGA [LEVEL]
-relocates the Hopf point near (RE, OMEGA) from the stored state at the nearest stored Re.
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/downstream_trace.py relocate LD RE OMEGA [RE OMEGA ...] [LEVEL]
+relocates each Hopf point near (RE, OMEGA) from the stored state at the nearest stored Re and
+writes it into the crossing of the row (same LD and level) whose estimate is nearest.
 """
 import json
 import os
@@ -81,7 +82,8 @@ def state_path(level, Ld, re):
 
 
 def relocate(Ld, re, omega, level="dynamic"):
-    """The Hopf point near (re, omega) from the stored state nearest re."""
+    """The Hopf point near (re, omega) from the stored state nearest re; the result goes into
+    the crossing of the JSON row (same Ld and level) whose estimate is nearest."""
     import glob
     ch = Channel(level, Ld=Ld)
     par = make_parameters(re=re, c_lambda=C_LAMBDA, outlet="parallel")
@@ -90,16 +92,34 @@ def relocate(Ld, re, omega, level="dynamic"):
     print(f"relocating near Re {re:g}, omega {omega:g} from the state at Re {near:g}", flush=True)
     t0 = time.perf_counter()
     h = relocate_hopf(ch, par.replace(re=near), np.load(stored[near]), re, omega, log=print)
+    seconds = time.perf_counter() - t0
     if "lost" in h:
         print(f"lost: {h['lost']}", flush=True)
     else:
-        print(f"Hopf Re {h['re']:.6f} omega {h['omega']:.7f} ({h['newton_iterations']} Newton, "
-              f"{time.perf_counter() - t0:.0f} s)", flush=True)
+        print(f"Hopf Re {h['re']:.6f} omega {h['omega']:.7f} ({h['newton_iterations']} Newton, {seconds:.0f} s)",
+              flush=True)
+    rows = json.load(open(OUT)) if os.path.exists(OUT) else []
+    crossings = [(abs(c.get("estimate", [c["re"]])[0] - re) + abs(c.get("estimate", [0, c["omega"]])[1] - omega), c, r)
+                 for r in rows if r["Ld"] == Ld and r.get("level") == ch.level for c in r["hopf"]]
+    if crossings:
+        _, c, row = min(crossings, key=lambda t: t[0])
+        c.setdefault("estimate", [c["re"], c["omega"]])
+        c.pop("lost", None)
+        c.update(near=near, relocation_seconds=seconds)
+        if "lost" in h:
+            c["lost"] = h["lost"]
+        else:
+            c.update(re=float(h["re"]), omega=float(h["omega"]), newton_iterations=h["newton_iterations"])
+        save(row)
     return h
 
 
 if __name__ == "__main__" and sys.argv[1] == "relocate":
-    relocate(float(sys.argv[2]), float(sys.argv[3]), float(sys.argv[4]), *sys.argv[5:6])
+    # relocate LD RE OMEGA [RE OMEGA ...] [LEVEL]
+    args = sys.argv[2:]
+    level = args.pop() if len(args) % 2 == 0 else "dynamic"
+    for i in range(1, len(args), 2):
+        relocate(float(args[0]), float(args[i]), float(args[i + 1]), level)
 elif __name__ == "__main__":
     Ld, re0, re_spec, re1, step = (float(x) for x in sys.argv[1:6])
     omega_max = float(sys.argv[6]) if len(sys.argv) > 6 else 3.0
