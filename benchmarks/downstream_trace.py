@@ -96,8 +96,8 @@ def relocate(Ld, re, omega, level="dynamic"):
     if "lost" in h:
         print(f"lost: {h['lost']}", flush=True)
     else:
-        print(f"Hopf Re {h['re']:.6f} omega {h['omega']:.7f} ({h['newton_iterations']} Newton, {seconds:.0f} s)",
-              flush=True)
+        print(f"Hopf Re {h['re']:.6f} omega {h['omega']:.7f} ({h['newton_iterations']} Newton, steps' noise "
+              f"{h['newton_noise']:.1e}, {seconds:.0f} s)", flush=True)
     rows = json.load(open(OUT)) if os.path.exists(OUT) else []
     crossings = [(abs(c.get("estimate", [c["re"]])[0] - re) + abs(c.get("estimate", [0, c["omega"]])[1] - omega), c, r)
                  for r in rows if r["Ld"] == Ld and r.get("level") == ch.level for c in r["hopf"]]
@@ -109,7 +109,8 @@ def relocate(Ld, re, omega, level="dynamic"):
         if "lost" in h:
             c["lost"] = h["lost"]
         else:
-            c.update(re=float(h["re"]), omega=float(h["omega"]), newton_iterations=h["newton_iterations"])
+            c.update(re=float(h["re"]), omega=float(h["omega"]), newton_iterations=h["newton_iterations"],
+                     newton_noise=float(h["newton_noise"]))
         save(row)
     return h
 

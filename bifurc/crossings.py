@@ -42,6 +42,9 @@ from .stability import REAL_TOL, spectrum
 # more, the error that the fixed-Re Newton (tolerance 1e-9) leaves in each state; that
 # crossing and one other had run out of their 30 evaluations on the earlier fine trace.
 STALL_EVALUATIONS = 3
+# The residual at or below which the Hopf Newton may stop on stalled steps (hopf_newton): the
+# fixed-Re Newton tolerance of the states, 1e-9, is the accuracy the crossings work to.
+STALL_RESIDUAL = 1e-9
 
 
 def _upper_half(sp):
@@ -102,6 +105,7 @@ class HopfNewton(NamedTuple):
     omega: float
     phi: np.ndarray              # unit, -J phi = i omega B phi
     iterations: int
+    noise: float = 0.0           # the steps' floor where Newton stopped on a stall (max-norm)
 
 
 def hopf_newton(problem, u, p, omega, tol=1e-15, max_iterations=15) -> HopfNewton:
@@ -113,14 +117,17 @@ def hopf_newton(problem, u, p, omega, tol=1e-15, max_iterations=15) -> HopfNewto
     tol: on max|(R, g)|; the default lies below round-off, so that Newton stops on its step
     (solvers.newton step_tol): g scales like |Re mu| |B| (|B| ~ 1e-4 on the coarse channel),
     and a residual test accepts points with |Re mu| ~ 1e-5.  For the same reason |R|_2 is no
-    merit function: plain Newton steps."""
+    merit function: plain Newton steps.  Where the solves' noise keeps the steps above
+    that (446 240 unknowns: steps stall at 1e-8 after 2e-7), Newton stops once they no longer
+    contract with max|R| <= STALL_RESIDUAL (solvers.newton stall_tol); HopfNewton.noise is
+    then that floor of the steps (0 otherwise)."""
     system = HopfCurveProblem(FixedSecondParameter(problem), u, float(p), 0.0, float(omega))
     res = newton(lambda x: system.residual(x, 0.0), lambda x: system.jacobian(x, 0.0),
                  system.x0(u, p, omega), tol=tol, max_iterations=max_iterations,
-                 factorize=system.factorize, line_search=False)
+                 factorize=system.factorize, line_search=False, stall_tol=STALL_RESIDUAL)
     u, p, omega = system.split(res.x)
     return HopfNewton(np.array(u), float(p), float(omega),
-                      np.conj(system.eigenvectors(res.x, 0.0)[0]), res.iterations)
+                      np.conj(system.eigenvectors(res.x, 0.0)[0]), res.iterations, res.noise)
 
 
 def matched_crossings(sp_a, sp_b):

@@ -103,7 +103,7 @@ def _nearest_pair(problem, u, p, omega, nev=4):
 
 
 def relocate_hopf(channel, par, u, re, omega, log=None):
-    """dict(re, omega, u, phi, newton_iterations, start_eigenvalue) of the Hopf point of `channel` nearest the state u at
+    """dict(re, omega, u, phi, newton_iterations, newton_noise, start_eigenvalue) of the Hopf point of `channel` nearest the state u at
     (re, omega) (u: a state of this channel, e.g. moved from another mesh), or dict(lost=
     reason) when the mode is not there."""
     p = par.replace(re=float(re))
@@ -132,7 +132,7 @@ def relocate_hopf(channel, par, u, re, omega, log=None):
         return {"lost": f"the Hopf system converged to another point (Re {h.p:.6g}, omega {h.omega:.6g})",
                 "start_eigenvalue": [float(lam.real), float(lam.imag)]}
     return {"re": h.p, "omega": h.omega, "u": h.u, "phi": h.phi, "newton_iterations": h.iterations,
-            "start_eigenvalue": [float(lam.real), float(lam.imag)]}
+            "newton_noise": h.noise, "start_eigenvalue": [float(lam.real), float(lam.imag)]}
 
 
 def check_hopf(channel, par, u, re, omega, log=None, scale=NEXT_RUNG):

@@ -17,25 +17,61 @@ with J_u[v] = J_u[Re v] + i J_u[Im v] (two real directional second derivatives, 
 step unless the problem has second_derivative) and d/du (B v) from problem.mass_derivative
 (B is taken as constant without it). The Jacobian of (F, Re g, Im g) is exact.
 
-Cost: v, w, g at a new point come by iterative refinement with the last complex LU of M
-while that contracts well, else from a new complex LU; the engine's matrix of the augmented
+Cost: v, w, g at a new point come by iterative refinement with the last complex LU while
+that contracts well, else from a new complex LU: of J - i omega B, the border eliminated
+(BorderedByBlocks; M itself only when that is singular in floating point); the engine's matrix of the augmented
 system gets its own real LU (one per accepted point with the chord corrector, one per
 iteration with full Newton).
 """
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 import scipy.sparse as sp
 
 from .twoparam import BorderedCurveBorders, TwoParameterProblem, extended_weights, refined_solve
 
-__all__ = ["HopfCurveProblem"]
+__all__ = ["HopfCurveProblem", "BorderedByBlocks"]
 
 
 class _HopfPoint:
     def __init__(self, J, B, v, w, g):
         self.J, self.B, self.v, self.w, self.g = J, B, v, w, g
         self.derivatives = None      # (g_u, g_p1, g_p2, g_omega), complex
+
+
+class BorderedByBlocks:
+    """M = [[L, b], [r^T, 0]] and M^T solved with a factorisation of L alone, by the mixed
+    block elimination of continuation.bordering (Govaerts and Pryce) in complex arithmetic.
+    The sparse factorisation then has no dense row and column: the channel's bordered M at
+    446 240 unknowns (Ld = 50) was factorised by PARDISO with backward errors of 3e-6 that
+    no refinement removed, while L itself (the shift-invert matrix of the eigen solves) is
+    factorised well.  BEM is backward stable however near singular L is (at the Hopf point
+    it is singular), as long as the factorisation of L is.  Two solves with L once (w, v),
+    then one per right-hand side; ArithmeticError when a Schur complement vanishes."""
+
+    def __init__(self, factor, b, r):
+        self.factor, self.b, self.r = factor, b, r
+        self.w = factor.solve(b)                         # L w = b
+        self.v = factor.solve(r, transpose=True)         # L^T v = r
+        self.delta, self.delta_star = -complex(r @ self.w), -complex(b @ self.v)
+        if not (np.all(np.isfinite(self.w)) and np.all(np.isfinite(self.v))
+                and self.delta != 0 and self.delta_star != 0
+                and np.isfinite(self.delta) and np.isfinite(self.delta_star)):
+            raise ArithmeticError("bordered matrix: L cannot be eliminated (singular)")
+
+    def solve(self, rhs, transpose=False):
+        n = self.b.size
+        f, g = rhs[:n], rhs[n]
+        if transpose:      # M^T = [[L^T, r], [b^T, 0]]: the roles of b, r and of w, v exchanged
+            b, r, v, w, ds, d = self.r, self.b, self.w, self.v, self.delta, self.delta_star
+        else:
+            b, r, v, w, ds, d = self.b, self.r, self.v, self.w, self.delta_star, self.delta
+        y1 = (g - v @ f) / ds
+        xi = self.factor.solve(f - b * y1, transpose=transpose)
+        y2 = (g - r @ xi) / d
+        return np.append(xi - w * y2, y1 + y2)
 
 
 class HopfCurveProblem(BorderedCurveBorders):
@@ -111,10 +147,23 @@ class HopfCurveProblem(BorderedCurveBorders):
         # the old reference goes first: two complex LUs of M at once were most of the 22.5 GB
         # that a Hopf Newton on 492 151 dofs reached before the kernel killed it
         self._reference = None
-        factor = self._reference = self.base.factorize(M)
+        factor = self._reference = self._bordered_factor(J - 1j * omega * B, M, omega)
         vg = factor.solve(e)
         w = factor.solve(e, transpose=True)[:-1]
         return _HopfPoint(J, B, vg[:-1], w, complex(vg[-1]))
+
+    def _bordered_factor(self, L, M, omega):
+        """A solver for M (and M^T): block elimination with an LU of L (BorderedByBlocks),
+        or, when L cannot be eliminated (singular in floating point), an LU of M itself."""
+        try:
+            lu = self.base.factorize(sp.csr_matrix(L))
+            return BorderedByBlocks(lu, self.b, np.conj(self.c))
+        except (ArithmeticError, RuntimeError, ValueError, np.linalg.LinAlgError) as err:
+            lu = None                      # drop L's LU before M's
+            warnings.warn(f"Hopf system: J - i omega B not eliminable at omega = {omega:.6g} "
+                          f"({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}); "
+                          "the bordered matrix is factorised instead", RuntimeWarning)
+            return self.base.factorize(M)
 
     def point(self, x, p2) -> _HopfPoint:
         key = (np.asarray(x, dtype=float).tobytes(), float(p2))

@@ -27,6 +27,7 @@ class NewtonResult:
     factor_seconds: float = 0.0
     solve_seconds: float = 0.0
     factorization: object = None         # factorisation of the last Jacobian (for reuse)
+    noise: float = 0.0                   # stall_tol: the steps' floor at which it stopped
 
     def table(self):
         """The iteration history as text."""
@@ -56,7 +57,7 @@ def _block_norms(R, blocks):
 
 def newton(residual, jacobian, x0, *, tol=1e-9, max_iterations=25, blocks=None,
            factorize=default_factorize, line_search=True, min_step=1 / 64, step_tol=1e-12,
-           raise_on_failure=True, callback=None, row_scaled=False):
+           raise_on_failure=True, callback=None, row_scaled=False, stall_tol=None):
     """Solve residual(x) = 0 from x0.
 
     tol: convergence when max|R| <= tol (absolute; the residual rows are the discrete
@@ -68,6 +69,11 @@ def newton(residual, jacobian, x0, *, tol=1e-9, max_iterations=25, blocks=None,
     row with coefficients under tol / 1e-16 (all rows at the reference parameters).  The
     history still shows the unscaled norms.  Also converged when the Newton step is below step_tol (1 + max|x|):
     the residual has then reached its round-off floor.  blocks: name -> row indices for the history table.
+    stall_tol: also converged when max|R| <= stall_tol and a step is not below half the
+    smallest one before it, that one below 1e-6 (1 + max|x|): the steps have stopped
+    contracting, and the iteration only moves x within the noise of its solves (the Hopf
+    system at 446 240 unknowns: steps 0.11, 7e-5, 2e-7, 1.1e-8, then 1.4e-8, 3.4e-9, 1.7e-8,
+    ... with max|R| ~ 2e-13 throughout).  res.noise is then the larger of the two steps.
 
     Step control (line_search=True): halve the step t (down to min_step) until the natural
     monotonicity test of Deuflhard holds, |dxb|_2 <= (1 - t/4) |dx|_2 with the simplified
@@ -140,9 +146,15 @@ def newton(residual, jacobian, x0, *, tol=1e-9, max_iterations=25, blocks=None,
         # a Newton step at round-off level: the residual is at its floor, whatever the
         # line search made of it
         small_step = dxmax <= step_tol * (1 + np.max(np.abs(x)))
+        steps = [h["dx"] for h in res.history if "dx" in h]
+        stalled = (stall_tol is not None and len(steps) >= 2 and steps[-1] > min(steps[:-1]) / 2
+                   and min(steps[:-1]) <= 1e-6 * (1 + np.max(np.abs(x)))
+                   and float(np.max(np.abs(R_new))) <= stall_tol)
         x, R = x_new, R_new
         res.x = x
-        if small_step or (row_scaled and float(np.max(np.abs(R) / scale)) <= tol):
+        if stalled:
+            res.noise = max(steps[-1], min(steps[:-1]))
+        if small_step or stalled or (row_scaled and float(np.max(np.abs(R) / scale)) <= tol):
             rmax = float(np.max(np.abs(R)))
             res.history.append({"iteration": it + 1, "residual": rmax, "blocks": _block_norms(R, blocks)})
             res.converged, res.iterations, res.residual = True, it + 1, rmax

@@ -3,6 +3,7 @@ omega = a, the Bogdanov-Takens normal form's Hopf curve, and Taylor tests of the
 test functions Re g, Im g (state-dependent mass included)."""
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from continuation import ContinuationParameters, HopfCurveProblem, hopf_curve
 from continuation.codim2 import borders_path
@@ -266,3 +267,29 @@ def test_a_curve_file_of_a_killed_run_is_continued_not_taken_as_finished(tmp_pat
         branch.stop_reason = reason
         branch.save(str(path))
         assert _finished(str(path)) is False, reason
+
+
+def test_bordered_by_blocks_solves_the_bordered_hopf_matrix_near_and_at_singular_L():
+    """continuation.hopfcurve.BorderedByBlocks against a dense solve of M = [[L, b], [r^T, 0]]
+    and M^T, with L = J - i omega B regular and nearly singular (the shift at an eigenvalue to
+    1e-12), and an error where a Schur complement vanishes."""
+    from continuation.hopfcurve import BorderedByBlocks
+    from continuation.twoparam import ComplexSuperLU
+    rng = np.random.default_rng(11)
+    n = 40
+    J = sp.random(n, n, 0.2, random_state=3) + 3 * sp.eye(n)
+    B = sp.diags(1.0 + rng.random(n))
+    lam = np.linalg.eigvals(np.linalg.solve(B.toarray(), J.toarray()))
+    mu = lam[np.argmax(np.abs(lam.imag))]
+    b, r = rng.standard_normal(n) + 1j * rng.standard_normal(n), rng.standard_normal(n) + 1j * rng.standard_normal(n)
+    for shift in (mu + 0.3j, mu * (1 + 1e-12)):
+        L = sp.csr_matrix(J - shift * B)
+        M = np.block([[L.toarray(), b[:, None]], [r[None, :], np.zeros((1, 1))]])
+        solver = BorderedByBlocks(ComplexSuperLU(L), b, r)
+        rhs = rng.standard_normal(n + 1) + 1j * rng.standard_normal(n + 1)
+        for transpose, A in ((False, M), (True, M.T)):
+            x = solver.solve(rhs, transpose)
+            assert np.linalg.norm(A @ x - rhs) <= 1e-10 * np.linalg.norm(A, 2) * np.linalg.norm(x), (shift, transpose)
+    e = np.eye(n, dtype=complex)
+    with pytest.raises(ArithmeticError):              # r^T L^-1 b = 0: M singular, not eliminable
+        BorderedByBlocks(ComplexSuperLU(sp.identity(n, dtype=complex, format="csc")), e[0], e[1])
