@@ -336,7 +336,8 @@ class CrossingMonitor:
         frequency, and to have |Re mu| <= tol by a shift-invert solve at the result."""
         _, u, p, mu = best
         try:
-            u, p, omega, _, _ = hopf_newton(self.cache.problem, u, p, abs(mu.imag))
+            h = hopf_newton(self.cache.problem, u, p, abs(mu.imag))
+            u, p, omega = h.u, h.p, h.omega
         except NewtonError as err:
             return None, f"Newton failed from {best[2]:.8g} ({str(err).splitlines()[0]})"
         lo, hi = sorted((a[1], b[1]))

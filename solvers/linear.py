@@ -348,6 +348,20 @@ class PardisoFactorization(Factorization):
             x, eta = self._gmres_refined(b, transpose, x if np.all(np.isfinite(x)) else np.zeros_like(b))
             if np.all(np.isfinite(x)) and np.all(eta <= self.rtol):
                 return x
+            if transpose:
+                # PARDISO's transposed solve (iparm 12 = 2) of the Hopf system's J - i omega B at
+                # 446 239 unknowns stalled at backward error 1e-7 with refinement and GMRES, where
+                # the forward solve reached 1e-16: a factorisation of A^T of its own, once
+                if not hasattr(self, "_transposed"):
+                    FACTOR_STATS["reanalyses"] += 1
+                    self._transposed = PardisoFactorization(self._A.T.tocsr(), rtol=self.rtol)
+                    self._transposed._private = True
+                xt = self._transposed._solve(b, False)
+                xt, eta_t = self._transposed._gmres_refined(b, False, xt if np.all(np.isfinite(xt)) else np.zeros_like(b))
+                if np.all(np.isfinite(xt)) and np.max(eta_t) < np.max(eta):
+                    x, eta = xt, eta_t
+                if np.all(np.isfinite(x)) and np.all(eta <= self.rtol):
+                    return x
             if np.all(np.isfinite(x)) and np.all(eta <= LOOSE_RTOL):
                 FACTOR_STATS["loose_solves"] += 1
                 if not _WARNED_LOOSE:

@@ -195,3 +195,31 @@ def test_gmres_refinement_corrects_a_factorisation_that_plain_refinement_cannot(
         X, eta = lu._gmres_refined(B.astype(lu.dtype), transpose, np.zeros((n, 2), lu.dtype))
         assert np.max(eta) <= 1e-12 and np.allclose(X[:, 1], 2 * x + lu._gmres_refined(
             np.ones(n, lu.dtype), transpose, np.zeros(n, lu.dtype))[0], atol=1e-8 * np.abs(X).max())
+
+
+@pytest.mark.skipif("pardiso" not in linear.available_backends(), reason="no MKL")
+def test_above_the_superlu_limit_a_failing_transposed_solve_uses_a_factorisation_of_the_transpose(monkeypatch):
+    """A transposed PARDISO solve that neither refinement nor GMRES can fix (simulated: every
+    transposed solve with the factorisation of A has a random relative error of 0.5, which no
+    Krylov method can correct) is redone with a factorisation of A^T, made once and kept."""
+    A = (saddle() + 0.4j * sp.eye(saddle().shape[0])).tocsr()
+    b = np.random.default_rng(3).standard_normal(A.shape[0]) + 0j
+    monkeypatch.setattr(linear, "SUPERLU_MAX_N", A.shape[0] - 1)
+    real_solve = linear.PardisoFactorization._solve
+    noise = np.random.default_rng(4)
+
+    def bad_transpose(self, rhs, transpose):
+        x = real_solve(self, rhs, transpose)
+        if transpose:
+            x = x * (1 + 0.5 * noise.standard_normal(x.shape))
+        return x
+    monkeypatch.setattr(linear.PardisoFactorization, "_solve", bad_transpose)
+    lu = linear.factorize(A, "pardiso")
+    before = dict(linear.FACTOR_STATS)
+    x = lu.solve(b, transpose=True)
+    assert np.linalg.norm(A.T @ x - b) <= 1e-9 * np.linalg.norm(b)
+    assert linear.FACTOR_STATS["factorizations"] == before["factorizations"] + 1     # A^T's
+    assert linear.FACTOR_STATS["reanalyses"] == before["reanalyses"] + 2             # A's private one, A^T's
+    x2 = lu.solve(2 * b, transpose=True)
+    assert linear.FACTOR_STATS["factorizations"] == before["factorizations"] + 1     # kept
+    assert np.linalg.norm(A.T @ x2 - 2 * b) <= 2e-9 * np.linalg.norm(b)

@@ -171,7 +171,8 @@ def test_hopf_newton_from_a_distance_and_its_refusals():
     from bifurc.crossings import hopf_newton
     pb = Brusselator()
     b0 = pb.b_hopf + 0.3
-    u, b, omega, phi, iterations = hopf_newton(pb, pb.steady(b0), b0, 1.1 * pb.omega_hopf)
+    u, b, omega, phi, iterations, noise = hopf_newton(pb, pb.steady(b0), b0, 1.1 * pb.omega_hopf)
+    assert noise == 0.0                  # converged on its step, not on a stall
     assert iterations <= 8
     assert b == pytest.approx(pb.b_hopf, abs=1e-10)
     assert omega == pytest.approx(pb.omega_hopf, rel=1e-10)
