@@ -147,9 +147,16 @@ class HopfCurveProblem(BorderedCurveBorders):
         # the old reference goes first: two complex LUs of M at once were most of the 22.5 GB
         # that a Hopf Newton on 492 151 dofs reached before the kernel killed it
         self._reference = None
+        self._not_eliminated = None
         factor = self._reference = self._bordered_factor(J - 1j * omega * B, M, omega)
-        vg = factor.solve(e)
-        w = factor.solve(e, transpose=True)[:-1]
+        try:
+            vg = factor.solve(e)
+            w = factor.solve(e, transpose=True)[:-1]
+        except np.linalg.LinAlgError as err:
+            if self._not_eliminated is None:
+                raise
+            raise np.linalg.LinAlgError(f"{err}; before that, with J - i omega B eliminated: "
+                                        f"{self._not_eliminated}") from None
         return _HopfPoint(J, B, vg[:-1], w, complex(vg[-1]))
 
     def _bordered_factor(self, L, M, omega):
@@ -160,10 +167,11 @@ class HopfCurveProblem(BorderedCurveBorders):
             return BorderedByBlocks(lu, self.b, np.conj(self.c))
         except (ArithmeticError, RuntimeError, ValueError, np.linalg.LinAlgError) as err:
             lu = None                      # drop L's LU before M's
+            why = f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"
             warnings.warn(f"Hopf system: J - i omega B not eliminable at omega = {omega:.6g} "
-                          f"({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}); "
-                          "the bordered matrix is factorised instead", RuntimeWarning)
-            return self.base.factorize(M)
+                          f"({why}); the bordered matrix is factorised instead", RuntimeWarning)
+        self._not_eliminated = why       # named if the solves with M fail too
+        return self.base.factorize(M)
 
     def point(self, x, p2) -> _HopfPoint:
         key = (np.asarray(x, dtype=float).tobytes(), float(p2))

@@ -328,6 +328,7 @@ class PardisoFactorization(Factorization):
         self._slot = pat.free.pop(0)
         self._data = np.ascontiguousarray(A.data, dtype=pat.dtype)
         pat.call(22, self._data, self._slot)
+        self.perturbed_pivots = int(pat.iparm[13])    # static pivoting's count (iparm(14))
 
     def _fallback(self, b, transpose, eta):
         """The shared analysis (its matching and scaling come from the first matrix of the
@@ -339,13 +340,16 @@ class PardisoFactorization(Factorization):
             self._pattern = _PardisoPattern(self._A, np.iscomplexobj(self._data), slots=1)
             self._slot = self._pattern.free.pop(0)
             self._pattern.call(22, self._data, self._slot)
+            self.perturbed_pivots = int(self._pattern.iparm[13])
             self._private = True
             x, eta = self._refined(b, transpose)
             if np.all(np.isfinite(x)) and np.all(eta <= self.rtol):
                 return x
         if self.shape[0] > SUPERLU_MAX_N:
+            history = [f"refined {np.max(eta):.1e}"]
             x = self._solve(b, transpose)
             x, eta = self._gmres_refined(b, transpose, x if np.all(np.isfinite(x)) else np.zeros_like(b))
+            history.append(f"GMRES {np.max(eta):.1e}")
             if np.all(np.isfinite(x)) and np.all(eta <= self.rtol):
                 return x
             if transpose:
@@ -358,6 +362,7 @@ class PardisoFactorization(Factorization):
                     self._transposed._private = True
                 xt = self._transposed._solve(b, False)
                 xt, eta_t = self._transposed._gmres_refined(b, False, xt if np.all(np.isfinite(xt)) else np.zeros_like(b))
+                history.append(f"factorised A^T {np.max(eta_t):.1e} ({self._transposed.perturbed_pivots} perturbed pivots)")
                 if np.all(np.isfinite(xt)) and np.max(eta_t) < np.max(eta):
                     x, eta = xt, eta_t
                 if np.all(np.isfinite(x)) and np.all(eta <= self.rtol):
@@ -372,7 +377,9 @@ class PardisoFactorization(Factorization):
                                   RuntimeWarning)
                 return x
             raise np.linalg.LinAlgError(f"linear solve failed: backward error {np.max(eta):.1e} (PARDISO, "
-                                        f"{self.shape[0]} unknowns, too many for the SuperLU fallback); "
+                                        f"{self.shape[0]} unknowns, too many for the SuperLU fallback; "
+                                        f"{'transposed' if transpose else 'forward'} solve, "
+                                        f"{self.perturbed_pivots} perturbed pivots, {', '.join(history)}); "
                                         "the matrix is singular or too ill-conditioned")
         return super()._fallback(b, transpose, eta)
 
