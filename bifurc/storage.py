@@ -1,6 +1,7 @@
 """Writing results: JSON with numpy values, atomic file replacement."""
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tempfile
@@ -26,29 +27,42 @@ def _plain(obj):
     return obj
 
 
-def write_json(path, obj):
-    """Write obj as JSON to path atomically (a reader never sees a half-written file)."""
+@contextlib.contextmanager
+def _replacing(path, mode):
+    """A file object on a temporary file beside `path` that replaces `path` when the block
+    ends without an error (else it is removed): a reader, or a resume after a kill, never sees
+    a half-written file. The file gets the mode a plain open() would give (mkstemp's is
+    0600: `out/demo.json` was readable by its owner only)."""
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o666 & ~umask)
+    try:
+        with os.fdopen(fd, mode) as f:
+            yield f
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_json(path, obj):
+    """Write obj as JSON to path atomically (a reader never sees a half-written file)."""
+    with _replacing(path, "w") as f:
         json.dump(_plain(obj), f, indent=2)
         f.write("\n")
-    os.replace(tmp, path)
 
 
 def save_state(path, U, info):
     """One state vector U and its JSON-able description `info` (parameters, mesh, what it is)
     as an .npz (keys U and info), atomically; load_state reads it back."""
-    path = os.fspath(path)
-    folder = os.path.dirname(os.path.abspath(path))
-    os.makedirs(folder, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
-    with os.fdopen(fd, "wb") as f:
+    with _replacing(path, "wb") as f:
         np.savez(f, U=np.asarray(U, dtype=float), info=np.array(json.dumps(_plain(info))))
-    os.replace(tmp, path)
-    return path
+    return os.fspath(path)
 
 
 def load_state(path):
