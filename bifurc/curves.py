@@ -221,10 +221,10 @@ def _saved_plan(path, done, max_steps):
 def _failed(path, exc, log):
     """The saved part of a curve whose run raised `exc` (not an interrupt), marked failed so
     that a resumed run does not try it again; re-raises when nothing was saved."""
-    from continuation import Branch
+    from continuation.codim2 import saved_curve
     if path is None or not os.path.exists(path):
         raise exc
-    branch = Branch.load(path)
+    branch = saved_curve(path)         # with its LU count, which the summary adds up
     branch.stop_reason = f"failed: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
     branch.save(path)
     if log:

@@ -18,8 +18,11 @@ step unless the problem has second_derivative) and d/du (B v) from problem.mass_
 (B is taken as constant without it). The Jacobian of (F, Re g, Im g) is exact.
 
 Cost: v, w, g at a new point come by iterative refinement with the last complex LU while
-that contracts well, else from a new complex LU: of J - i omega B, the border eliminated
-(BorderedByBlocks; M itself only when that is singular in floating point); the engine's matrix of the augmented
+that contracts well, else from a new complex LU of M; where M's solves fail (no backward
+stable factorisation, as at 446 240 unknowns) the problem goes over to an LU of
+J - i omega B with the border eliminated by blocks (BorderedByBlocks). M stays the default:
+J - i omega B is singular on the curve, and with its LU the dynamic neutral curve's steps
+halved at every point and its solves needed GMRES (314 659 unknowns); the engine's matrix of the augmented
 system gets its own real LU (one per accepted point with the chord corrector, one per
 iteration with full Newton).
 """
@@ -104,6 +107,8 @@ class HopfCurveProblem(BorderedCurveBorders):
         self._cache = {}
         self._reference = None          # the last complex LU of a bordered M
         self.refined_points = 0         # points evaluated without a new complex LU
+        # why the border is eliminated by blocks (None: M is factorised, the default)
+        self.by_blocks = None
         self.lyapunov = bool(lyapunov)
         self._normal_form = (None, None)  # (key, HopfNormalForm) of the last point asked
         if eigenvector is None or adjoint_eigenvector is None:
@@ -147,31 +152,32 @@ class HopfCurveProblem(BorderedCurveBorders):
         # the old reference goes first: two complex LUs of M at once were most of the 22.5 GB
         # that a Hopf Newton on 492 151 dofs reached before the kernel killed it
         self._reference = None
-        self._not_eliminated = None
-        factor = self._reference = self._bordered_factor(J - 1j * omega * B, M, omega)
+        if not self.by_blocks:
+            try:
+                factor = self._reference = self.base.factorize(M)
+                vg = factor.solve(e)
+                w = factor.solve(e, transpose=True)[:-1]
+                return _HopfPoint(J, B, vg[:-1], w, complex(vg[-1]))
+            except np.linalg.LinAlgError as err:
+                # M's factorisation is not backward stable (446 240 unknowns, Ld = 50:
+                # PARDISO kept 3e-6 that no refinement or GMRES removed): from here on the
+                # border is eliminated by blocks with an LU of J - i omega B
+                self._reference = factor = None
+                self.by_blocks = f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"
+                warnings.warn(f"Hopf system: the bordered matrix's solves failed ({self.by_blocks}); "
+                              "J - i omega B is factorised instead and the border eliminated by "
+                              "blocks", RuntimeWarning)
         try:
+            lu = self.base.factorize(sp.csr_matrix(J - 1j * omega * B))
+            factor = self._reference = BorderedByBlocks(lu, self.b, np.conj(self.c))
             vg = factor.solve(e)
             w = factor.solve(e, transpose=True)[:-1]
-        except np.linalg.LinAlgError as err:
-            if self._not_eliminated is None:
-                raise
-            raise np.linalg.LinAlgError(f"{err}; before that, with J - i omega B eliminated: "
-                                        f"{self._not_eliminated}") from None
+        except (ArithmeticError, RuntimeError, np.linalg.LinAlgError) as err:
+            self._reference = None
+            raise np.linalg.LinAlgError(f"Hopf system: {type(err).__name__}: {err} (with J - i omega B "
+                                        f"eliminated by blocks, after the bordered matrix's solves "
+                                        f"failed: {self.by_blocks})") from None
         return _HopfPoint(J, B, vg[:-1], w, complex(vg[-1]))
-
-    def _bordered_factor(self, L, M, omega):
-        """A solver for M (and M^T): block elimination with an LU of L (BorderedByBlocks),
-        or, when L cannot be eliminated (singular in floating point), an LU of M itself."""
-        try:
-            lu = self.base.factorize(sp.csr_matrix(L))
-            return BorderedByBlocks(lu, self.b, np.conj(self.c))
-        except (ArithmeticError, RuntimeError, ValueError, np.linalg.LinAlgError) as err:
-            lu = None                      # drop L's LU before M's
-            why = f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}"
-            warnings.warn(f"Hopf system: J - i omega B not eliminable at omega = {omega:.6g} "
-                          f"({why}); the bordered matrix is factorised instead", RuntimeWarning)
-        self._not_eliminated = why       # named if the solves with M fail too
-        return self.base.factorize(M)
 
     def point(self, x, p2) -> _HopfPoint:
         key = (np.asarray(x, dtype=float).tobytes(), float(p2))

@@ -44,10 +44,15 @@ class _FactorisationPC:
 
     def __init__(self, shift_invert):
         self.shift_invert = shift_invert
+        self.error = None
 
     def apply(self, pc, x, y):
         # SLEPc has x locked (read-only) during the solve: read it with readonly=True.
-        y.setArray(self.shift_invert.solve(x.getArray(readonly=True)))
+        try:
+            y.setArray(self.shift_invert.solve(x.getArray(readonly=True)))
+        except Exception as err:       # kept: PETSc turns it into a SystemError
+            self.error = err
+            raise
 
 
 def slepc_ritz_pairs(op, nev, ncv, tol, maxiter, v0):
@@ -72,11 +77,19 @@ def slepc_ritz_pairs(op, nev, ncv, tol, maxiter, v0):
     ksp.setType(PETSc.KSP.Type.PREONLY)
     pc = ksp.getPC()
     pc.setType(PETSc.PC.Type.PYTHON)
-    pc.setPythonContext(_FactorisationPC(op))
+    context = _FactorisationPC(op)
+    pc.setPythonContext(context)
     start = A.createVecRight()
     start.setArray(v0)
     eps.setInitialSpace([start])
-    eps.solve()
+    try:
+        eps.solve()
+    except Exception:
+        # a failed solve of ours (e.g. LinAlgError) reaches the caller as itself, not as
+        # "SystemError: EPS.solve returned a result with an exception set"
+        if context.error is not None:
+            raise context.error from None
+        raise
 
     count = min(eps.getConverged(), nev)
     mu = np.empty(count, dtype=complex)

@@ -293,3 +293,58 @@ def test_bordered_by_blocks_solves_the_bordered_hopf_matrix_near_and_at_singular
     e = np.eye(n, dtype=complex)
     with pytest.raises(ArithmeticError):              # r^T L^-1 b = 0: M singular, not eliminable
         BorderedByBlocks(ComplexSuperLU(sp.identity(n, dtype=complex, format="csc")), e[0], e[1])
+
+
+class _FailingBorderedSolves(BrusselatorDAE):
+    """The DAE Brusselator whose bordered Hopf matrix M (n + 1 unknowns) factorises but whose
+    solves fail, as PARDISO's did at 446 240 unknowns; every other matrix is solved exactly."""
+
+    def factorize(self, A):
+        from solvers.linear import factorize
+
+        class Failing:
+            def solve(self, b, transpose=False):
+                raise np.linalg.LinAlgError("linear solve failed: backward error 3e-06 (test)")
+        if A.shape[0] == 4 and np.iscomplexobj(A.data):
+            return Failing()
+        return factorize(A, backend="superlu")
+
+
+def test_a_bordered_matrix_whose_solves_fail_is_eliminated_by_blocks():
+    """M is factorised by default; where its solves fail the curve goes over, with a warning,
+    to an LU of J - i omega B and the border eliminated by blocks, and still lies on
+    b = 1 + a^2, omega = a (the same curve as with M)."""
+    pb = _FailingBorderedSolves()
+    params = ContinuationParameters(ds=0.05, ds_max=0.2, p_max=2.0, max_steps=100)
+    with pytest.warns(RuntimeWarning, match="bordered matrix's solves failed"):
+        branch, _ = hopf_curve(pb, pb.steady(1.0, 2.0) + 0.01, 2.02, 1.0, 0.97, params)
+    assert branch.stop_reason.startswith("reached p_max") and len(branch) > 5
+    a, b, omega = branch.p, branch.observable("p1"), branch.observable("omega")
+    assert np.max(np.abs(b - 1 - a**2)) < 1e-8
+    assert np.max(np.abs(omega - a)) < 1e-8
+    with pytest.warns(RuntimeWarning, match="bordered matrix's solves failed"):
+        system = HopfCurveProblem(pb, pb.steady(1.0, 2.0) + 0.01, 2.02, 1.0, 0.97)
+    assert system.by_blocks.startswith("LinAlgError: linear solve failed")
+    plain = HopfCurveProblem(BrusselatorDAE(), pb.steady(1.0, 2.0) + 0.01, 2.02, 1.0, 0.97)
+    assert plain.by_blocks is None
+
+
+def test_a_curve_that_failed_mid_run_keeps_its_points_and_lu_count(tmp_path):
+    """bifurc.curves marks a curve whose run raised as failed from its file; the file of a
+    run stopped between points keeps the LU count in the side file, and the summary adds it
+    up (it raised KeyError: 'lu_factorizations' instead, losing the run's report)."""
+    from bifurc.curves import _failed
+    pb = BrusselatorDAE()
+    path = str(tmp_path / "curve.npz")
+    params = ContinuationParameters(ds=0.05, ds_max=0.2, p_max=2.0, max_steps=100, save_path=path)
+    count = {"n": 0}
+
+    def fail(branch):
+        count["n"] += 1
+        if count["n"] == 4:
+            raise np.linalg.LinAlgError("linear solve failed (test)")
+    with pytest.raises(np.linalg.LinAlgError):
+        hopf_curve(pb, pb.steady(1.0, 2.0) + 0.01, 2.02, 1.0, 0.97, params, callback=fail)
+    branch = _failed(path, np.linalg.LinAlgError("linear solve failed (test)"), None)
+    assert branch.stop_reason == "failed: LinAlgError: linear solve failed (test)"
+    assert len(branch) >= 4 and branch.statistics["lu_factorizations"] > 0

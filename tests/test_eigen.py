@@ -191,3 +191,31 @@ def test_slepc_backend_refuses_real_petsc(monkeypatch):
     A, M, _ = pencil("low_rank_mass")
     with pytest.raises(RuntimeError, match="complex"):
         eigs_near(A, M, 0.0, backend="slepc")
+
+
+def test_a_failed_solve_inside_slepc_reaches_the_caller_as_itself():
+    """Our factorisation runs inside SLEPc's Krylov-Schur (a python PC); a solve that fails
+    there must come out as its own LinAlgError, not as PETSc's "SystemError: EPS.solve returned
+    a result with an exception set" (which ended the dynamic neutral curve of 2026-12-25)."""
+    pytest.importorskip("slepc4py")
+    import scipy.sparse as sp
+    from solvers.eigen import eigs_near
+    from solvers.linear import factorize
+
+    n = 200
+    A = sp.diags([np.arange(1.0, n + 1), -0.3 * np.ones(n - 1)], [0, 1], format="csr")
+    M = sp.identity(n, format="csr")
+
+    class FailsOnTheFifthSolve:
+        def __init__(self, K):
+            self.lu, self.count = factorize(K, backend="superlu"), 0
+
+        def solve(self, b, transpose=False):
+            self.count += 1
+            if self.count == 5:
+                raise np.linalg.LinAlgError("linear solve failed: backward error 5e-06 (test)")
+            return self.lu.solve(b, transpose)
+    with pytest.raises(np.linalg.LinAlgError, match="backward error 5e-06"):
+        eigs_near(A, M, 0.5, nev=4, backend="slepc", factorize=FailsOnTheFifthSolve)
+    ok = eigs_near(A, M, 0.5, nev=4, backend="slepc", factorize=lambda K: factorize(K, backend="superlu"))
+    np.testing.assert_allclose(np.sort(ok.eigenvalues.real)[:4], [1.0, 2.0, 3.0, 4.0], rtol=0, atol=1e-8)
