@@ -115,7 +115,7 @@ class Factorization:
         b = np.ascontiguousarray(b, dtype=self.dtype)
         x, eta = self._refined(b, transpose)      # static pivoting may need the refinement
         if not np.all(np.isfinite(x)) or np.any(eta > self.rtol):
-            x = self._fallback(b, transpose, eta)
+            x = self._fallback(b, transpose, eta, x)
         return x
 
     def _refined(self, b, transpose, steps=3):
@@ -171,7 +171,7 @@ class Factorization:
             setattr(self, key, float(abs(self._A).sum(axis=axis).max()))
         return getattr(self, key)
 
-    def _fallback(self, b, transpose, eta):
+    def _fallback(self, b, transpose, eta, x=None):
         """A solve whose backward error exceeds rtol is redone with SuperLU (counted in
         FACTOR_STATS["fallbacks"], warned once); if that fails too, LinAlgError."""
         FACTOR_STATS["fallbacks"] += 1
@@ -206,7 +206,7 @@ class SuperLUFactorization(Factorization):
     def _solve(self, b, transpose):
         return self._lu.solve(b, trans="T" if transpose else "N")
 
-    def _fallback(self, b, transpose, eta):
+    def _fallback(self, b, transpose, eta, x=None):
         raise np.linalg.LinAlgError(f"SuperLU solve has backward error {np.max(eta):.1e} > "
                                     f"{self.rtol:.0e}: the matrix is singular or too ill-conditioned")
 
@@ -330,10 +330,22 @@ class PardisoFactorization(Factorization):
         pat.call(22, self._data, self._slot)
         self.perturbed_pivots = int(pat.iparm[13])    # static pivoting's count (iparm(14))
 
-    def _fallback(self, b, transpose, eta):
+    def _fallback(self, b, transpose, eta, x=None):
         """The shared analysis (its matching and scaling come from the first matrix of the
         pattern) can pivot badly for a very different matrix, e.g. a far shift: first
-        redo this one with an analysis of its own, then go to SuperLU."""
+        redo this one with an analysis of its own, then go to SuperLU, or, above
+        SUPERLU_MAX_N, to GMRES and a factorisation of A^T (transposed solves). There the
+        best solve of all attempts counts: GMRES from a plain solve once ended at 3.3e-8 where
+        refinement had reached 1.6e-10 (the dynamic neutral curve, 314 659 unknowns), and the
+        curve failed on a solve that was good enough."""
+        best = (x, eta) if x is not None and np.all(np.isfinite(x)) else (None, np.inf)
+        history = [f"refined {np.max(eta):.1e}"]
+
+        def keep(x, eta):
+            nonlocal best
+            if np.all(np.isfinite(x)) and np.max(eta) < np.max(best[1]):
+                best = (x, eta)
+            return best[0] is not None and np.all(best[1] <= self.rtol)
         if not getattr(self, "_private", False):
             FACTOR_STATS["reanalyses"] += 1
             self._release()
@@ -343,45 +355,44 @@ class PardisoFactorization(Factorization):
             self.perturbed_pivots = int(self._pattern.iparm[13])
             self._private = True
             x, eta = self._refined(b, transpose)
-            if np.all(np.isfinite(x)) and np.all(eta <= self.rtol):
-                return x
-        if self.shape[0] > SUPERLU_MAX_N:
-            history = [f"refined {np.max(eta):.1e}"]
-            x = self._solve(b, transpose)
-            x, eta = self._gmres_refined(b, transpose, x if np.all(np.isfinite(x)) else np.zeros_like(b))
-            history.append(f"GMRES {np.max(eta):.1e}")
-            if np.all(np.isfinite(x)) and np.all(eta <= self.rtol):
-                return x
-            if transpose:
-                # PARDISO's transposed solve (iparm 12 = 2) of the Hopf system's J - i omega B at
-                # 446 239 unknowns stalled at backward error 1e-7 with refinement and GMRES, where
-                # the forward solve reached 1e-16: a factorisation of A^T of its own, once
-                if not hasattr(self, "_transposed"):
-                    FACTOR_STATS["reanalyses"] += 1
-                    self._transposed = PardisoFactorization(self._A.T.tocsr(), rtol=self.rtol)
-                    self._transposed._private = True
-                xt = self._transposed._solve(b, False)
-                xt, eta_t = self._transposed._gmres_refined(b, False, xt if np.all(np.isfinite(xt)) else np.zeros_like(b))
-                history.append(f"factorised A^T {np.max(eta_t):.1e} ({self._transposed.perturbed_pivots} perturbed pivots)")
-                if np.all(np.isfinite(xt)) and np.max(eta_t) < np.max(eta):
-                    x, eta = xt, eta_t
-                if np.all(np.isfinite(x)) and np.all(eta <= self.rtol):
-                    return x
-            if np.all(np.isfinite(x)) and np.all(eta <= LOOSE_RTOL):
-                FACTOR_STATS["loose_solves"] += 1
-                if not _WARNED_LOOSE:
-                    _WARNED_LOOSE.append(True)
-                    warnings.warn(f"pardiso solve kept backward error {np.max(eta):.1e} > {self.rtol:.0e} after GMRES "
-                                  f"refinement; accepted (<= {LOOSE_RTOL:.0e}): SuperLU cannot factorise "
-                                  f"{self.shape[0]} unknowns (counted in FACTOR_STATS['loose_solves'])",
-                                  RuntimeWarning)
-                return x
-            raise np.linalg.LinAlgError(f"linear solve failed: backward error {np.max(eta):.1e} (PARDISO, "
-                                        f"{self.shape[0]} unknowns, too many for the SuperLU fallback; "
-                                        f"{'transposed' if transpose else 'forward'} solve, "
-                                        f"{self.perturbed_pivots} perturbed pivots, {', '.join(history)}); "
-                                        "the matrix is singular or too ill-conditioned")
-        return super()._fallback(b, transpose, eta)
+            history.append(f"reanalysed {np.max(eta):.1e}")
+            if keep(x, eta):
+                return best[0]
+        if self.shape[0] <= SUPERLU_MAX_N:
+            return super()._fallback(b, transpose, eta)
+        start = best[0] if best[0] is not None else self._solve(b, transpose)
+        x, eta = self._gmres_refined(b, transpose, start if np.all(np.isfinite(start)) else np.zeros_like(b))
+        history.append(f"GMRES {np.max(eta):.1e}")
+        if keep(x, eta):
+            return best[0]
+        if transpose:
+            # PARDISO's transposed solve (iparm 12 = 2) of the Hopf system's J - i omega B at
+            # 446 239 unknowns stalled at backward error 1e-7 with refinement and GMRES, where
+            # the forward solve reached 1e-16: a factorisation of A^T of its own, once
+            if not hasattr(self, "_transposed"):
+                FACTOR_STATS["reanalyses"] += 1
+                self._transposed = PardisoFactorization(self._A.T.tocsr(), rtol=self.rtol)
+                self._transposed._private = True
+            xt = self._transposed._solve(b, False)
+            xt, eta_t = self._transposed._gmres_refined(b, False, xt if np.all(np.isfinite(xt)) else np.zeros_like(b))
+            history.append(f"factorised A^T {np.max(eta_t):.1e} ({self._transposed.perturbed_pivots} perturbed pivots)")
+            if keep(xt, eta_t):
+                return best[0]
+        x, eta = best
+        if x is not None and np.all(eta <= LOOSE_RTOL):
+            FACTOR_STATS["loose_solves"] += 1
+            if not _WARNED_LOOSE:
+                _WARNED_LOOSE.append(True)
+                warnings.warn(f"pardiso solve kept backward error {np.max(eta):.1e} > {self.rtol:.0e} after GMRES "
+                              f"refinement; accepted (<= {LOOSE_RTOL:.0e}): SuperLU cannot factorise "
+                              f"{self.shape[0]} unknowns (counted in FACTOR_STATS['loose_solves'])",
+                              RuntimeWarning)
+            return x
+        raise np.linalg.LinAlgError(f"linear solve failed: backward error {np.max(eta):.1e} (PARDISO, "
+                                    f"{self.shape[0]} unknowns, too many for the SuperLU fallback; "
+                                    f"{'transposed' if transpose else 'forward'} solve, "
+                                    f"{self.perturbed_pivots} perturbed pivots, {', '.join(history)}); "
+                                    "the matrix is singular or too ill-conditioned")
 
     def _solve(self, b, transpose):
         nrhs = 1 if b.ndim == 1 else b.shape[1]

@@ -223,3 +223,26 @@ def test_above_the_superlu_limit_a_failing_transposed_solve_uses_a_factorisation
     x2 = lu.solve(2 * b, transpose=True)
     assert linear.FACTOR_STATS["factorizations"] == before["factorizations"] + 1     # kept
     assert np.linalg.norm(A.T @ x2 - 2 * b) <= 2e-9 * np.linalg.norm(b)
+
+
+@pytest.mark.skipif("pardiso" not in linear.available_backends(), reason="no MKL")
+def test_above_the_superlu_limit_the_best_attempt_counts_when_gmres_ends_worse(monkeypatch):
+    """The dynamic neutral curve (314 659 unknowns) failed on a solve refined to 1.6e-10
+    (rtol 1e-10) because GMRES, started afresh, ended at 3.3e-8 > LOOSE_RTOL. Simulated: GMRES
+    returns a solution with a relative error of 0.5 and rtol lies below round-off, so the
+    refined solve (~1e-16) is the best attempt and is accepted as loose, not an error."""
+    A = saddle()
+    b = np.random.default_rng(5).standard_normal(A.shape[0])
+    monkeypatch.setattr(linear, "SUPERLU_MAX_N", A.shape[0] - 1)
+    monkeypatch.setattr(linear, "_WARNED_LOOSE", [True])
+    noise = np.random.default_rng(6)
+
+    def worse(self, rhs, transpose, x, maxiter=60):
+        x = x * (1 + 0.5 * noise.standard_normal(x.shape))
+        return x, self._backward_error(x, rhs, transpose)
+    monkeypatch.setattr(linear.Factorization, "_gmres_refined", worse)
+    lu = linear.factorize(A, "pardiso", rtol=1e-30)
+    before = linear.FACTOR_STATS["loose_solves"]
+    x = lu.solve(b)
+    assert linear.FACTOR_STATS["loose_solves"] == before + 1
+    assert np.linalg.norm(A @ x - b) < 1e-10 * np.linalg.norm(b)
