@@ -21,8 +21,8 @@ Cost: v, w, g at a new point come by iterative refinement with the last complex 
 that contracts well, else from a new complex LU of M; where M's solves fail (no backward
 stable factorisation, as at 446 240 unknowns) the problem goes over to an LU of
 J - i omega B with the border eliminated by blocks (BorderedByBlocks). M stays the default:
-J - i omega B is singular on the curve, and with its LU the dynamic neutral curve's steps
-halved at every point and its solves needed GMRES (314 659 unknowns); the engine's matrix of the augmented
+J - i omega B is singular on the curve (with its LU the dynamic neutral curve's steps
+halved from point to point, at 314 659 unknowns, where with M they had doubled); the engine's matrix of the augmented
 system gets its own real LU (one per accepted point with the chord corrector, one per
 iteration with full Newton).
 """
