@@ -22,7 +22,7 @@ that contracts well, else from a new complex LU of M; where M's solves fail (no 
 stable factorisation, as at 446 240 unknowns) the problem goes over to an LU of
 J - i omega B with the border eliminated by blocks (BorderedByBlocks). M stays the default:
 J - i omega B is singular on the curve (with its LU the dynamic neutral curve's steps
-halved from point to point, at 314 659 unknowns, where with M they had doubled); the engine's matrix of the augmented
+halved from point to point, at 314 659 unknowns; with M they double, as they did before); the engine's matrix of the augmented
 system gets its own real LU (one per accepted point with the chord corrector, one per
 iteration with full Newton).
 """
