@@ -1,4 +1,4 @@
-"""Does the band solve give the same eigenvalues from different start vectors? (README,
+"""Does the band solve give the same eigenvalues from different start vectors? (docs/results.md,
 "Ld = 50": at 446 239 dofs it did not.)
 
 The block band solve (solvers.eigen_block.block_band, omega 0 to OMEGA_MAX, strict strip

@@ -30,7 +30,7 @@ def measure(level):
     par = make_parameters(re=195.0)
     U = ch.steady(par).U
     J = ch.model.jacobian(U, None, par)
-    linear._PATTERNS.clear()
+    linear.forget_analyses()
     t = time.perf_counter(); linear.factorize(J); lu_full = time.perf_counter() - t
     t = time.perf_counter(); linear.factorize(J); lu_num = time.perf_counter() - t
     row = {"level": level, "dofs": int(ch.model.n), "lu_full_s": lu_full, "lu_numeric_s": lu_num}

@@ -40,7 +40,7 @@ from channel.steady import solve_steady  # noqa: E402
 from channel.transfer import transfer_state  # noqa: E402
 
 C_LAMBDA = 100.0
-# mode name -> fine's Hopf point (bifurc branch --c-lambda 100 --stability, README)
+# mode name -> fine's Hopf point (bifurc branch --c-lambda 100 --stability, docs/results.md "Per mesh level")
 FINE_HOPF = {"3.17": (484.752930, 3.173373), "3.43": (488.307893, 3.425722)}
 # name -> (counts (A, B, C, rows), parent)
 VARIANTS = {

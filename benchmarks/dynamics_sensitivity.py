@@ -3,7 +3,7 @@ steady states move with each modelling ingredient.  A measurement, nothing is tu
 
 Cases (c_lambda, Re, branch): (1600, 199, upper), (1600, 216, lower), (500, 196, upper).
 Variants:
-  default          parallel outlet, new law, full B (MODEL.md)
+  default          parallel outlet, new law, full B (docs/MODEL.md)
   traction-free    the traction-free outlet (its own steady state)
   old law          Cai & Luo's bending law (its own steady state)
   pointwise load   the beam load from the pointwise fluid stress at the beam's Gauss points
@@ -11,10 +11,10 @@ Variants:
                    own steady state, Newton from the default one; no added mass in B)
   no ALE in B      B without the mesh-velocity block "uD" (which also removes the ALE part
                    of the added mass, since the beam rows hold the beam nodes' momentum rows)
-  m = ...          wall mass (MODEL.md "Optional wall effects"), default steady state
+  m = ...          wall mass (docs/MODEL.md "Optional wall effects"), default steady state
   c_d = ...        wall damping, default steady state
   tf, m = ...      wall mass with the traction-free outlet (case 1 only: the comparison with
-                   REFERENCE.md's quadratic-eigenproblem measurement)
+                   docs/REFERENCE.md's quadratic-eigenproblem measurement)
 Neither wall effect changes a steady state, so the m and c_d variants share the default one.
 Eigenvalues: bifurc.stability.spectrum, nev 6, targets 0.1i and 1.2i by default (one near
 each mode: the band (3.0, 4), targets 0, i, 2i, 3i, cost 160 s per solve on coarse on the

@@ -3,7 +3,7 @@
 The pencil is the MAC Oseen-beam model of tests/test_eigen_pencils.py (singular,
 non-symmetric M with the ALE block) on 256 x 128 cells: 98 175 unknowns. Timed, with the
 default factorisation backend of solvers.linear (PARDISO here):
-- one real factorisation of A (the denominator DESIGN.md asks for),
+- one real factorisation of A (the denominator docs/DESIGN.md asks for),
 - one complex factorisation of A - sigma M,
 - eigs_near(A, M, sigma, nev=6) with each backend (it includes its own factorisation).
 A factorisation is timed cold (the first of its sparsity pattern) and warm (best of the

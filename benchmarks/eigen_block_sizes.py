@@ -34,7 +34,7 @@ from eigen_cost import state  # noqa: E402
 def full_lu(J):
     """(wall, CPU) seconds of a full real LU (symbolic analysis included)."""
     from solvers import linear
-    linear._PATTERNS.clear()
+    linear.forget_analyses()
     t0, c0 = time.perf_counter(), time.process_time()
     F = linear.factorize(J)
     out = time.perf_counter() - t0, time.process_time() - c0

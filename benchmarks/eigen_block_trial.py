@@ -106,7 +106,7 @@ def main():
     U = ch.steady(par, branch="lower").U
     A = (-ch.model.jacobian(U, None, par)).tocsr()
     M = ch.model.mass(U, par).tocsr()
-    linear._PATTERNS.clear()                            # "full": with its symbolic analysis
+    linear.forget_analyses()                            # "full": with its symbolic analysis
     t = time.perf_counter()
     linear.factorize(A)
     lu_full = time.perf_counter() - t

@@ -7,7 +7,7 @@ For each level (coarse, medium, fine) and representative state (lower branch: c_
   time of one real and one complex solve;
 - the complex factorisation options for J - 2i B: PARDISO complex (mtype 13, the
   solvers.linear default), PARDISO on the real 2n x 2n form [[Re, -Im], [Im, Re]], SuperLU
-  (COLAMD, diag_pivot_thresh 0.1; not on fine, where DESIGN.md measured it at 20 s real);
+  (COLAMD, diag_pivot_thresh 0.1; not on fine, where docs/DESIGN.md measured it at 20 s real);
 - each eigen strategy of bifurc.stability for the default band (omega_max 3, 4 targets):
   wall time, LU equivalents (wall / full and / numeric real LU of the same run), counts
   (real / complex factorisations, solves = applications of (A - sigma B)^{-1}), and the
@@ -83,7 +83,7 @@ def lu_options(J, B, level):
     rng = np.random.default_rng(0)
     b = rng.standard_normal(n)
     out = {}
-    linear._PATTERNS.clear()
+    linear.forget_analyses()
     out["real_full_s"], F = timed(lambda: linear.factorize(J))
     out["real_full_cpu_s"] = CPU["last"]
     out["real_numeric_s"] = min(timed(lambda: linear.factorize(J))[0] for _ in range(2))

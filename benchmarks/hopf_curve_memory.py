@@ -15,7 +15,7 @@ import time
 import numpy as np
 
 from bifurc.channel import Channel
-from bifurc.curves import ChannelTwoParameters, _curve_parameters
+from bifurc.curves import ChannelTwoParameters, curve_parameters
 from bifurc.params import make_parameters
 from bifurc.reach import steady_at
 from continuation import hopf_curve
@@ -47,9 +47,9 @@ def main(level, re_hopf, omega, steps):
         print(f"point {i}: c_lambda {branch.params[i]:.4f}  Re {branch.observables['p1'][i]:.6f}  "
               f"omega {branch.observables['omega'][i]:.6f}  {now - last['t']:.0f} s  "
               f"LU {problem.factorizations - last['lu']}  {rss_gb():.2f} GB  live LUs {live}  "
-              f"PARDISO handles {len(linear._PATTERNS)}", flush=True)
+              f"PARDISO handles {linear.kept_analyses()}", flush=True)
         last.update(lu=problem.factorizations, t=now)
-    prm = _curve_parameters(90.0, 110.0, -1, 1.0, steps, (1e-3, 1000.0), None, "all")
+    prm = curve_parameters(90.0, 110.0, -1, 1.0, steps, (1e-3, 1000.0), None, "all")
     branch, _ = hopf_curve(problem, U, re_hopf, 100.0, omega, prm, p1_weight=1.0,
                            omega_weight=1e4, state_weight=1e4, spectrum=False,
                            callback=per_point)

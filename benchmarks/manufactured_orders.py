@@ -1,4 +1,4 @@
-"""Order tables of the manufactured-solution study (channel/manufactured.py, MODEL.md).
+"""Order tables of the manufactured-solution study (channel/manufactured.py, docs/MODEL.md).
 
 Channel Lu = L = Ld = 1, uniform refinements of the production mesh topology (spacing 1/n),
 Re 20, c_lambda 20, c_kappa 0.2, T 0.5, p_e 1; the exact solution moves the wall vertically

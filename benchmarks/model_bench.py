@@ -38,7 +38,7 @@ def measure(level):
     par = make_parameters(re=200.0, c_lambda=1600.0)
     U = ch.steady(par).U
     U = U + 1e-6 * np.random.default_rng(0).standard_normal(U.size)   # not exactly converged
-    linear._PATTERNS.clear()
+    linear.forget_analyses()
     J = model.jacobian(U, None, par)
     t = time.perf_counter()
     lu = linear.factorize(J)

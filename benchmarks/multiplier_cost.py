@@ -26,7 +26,7 @@ import scipy.sparse.linalg as spla  # noqa: E402
 from bifurc.channel import Channel  # noqa: E402
 from bifurc.orbits import ChannelOrbitProblem, measure_lu  # noqa: E402
 from bifurc.params import parameters_from_info  # noqa: E402
-from solvers.orbits import Trajectory, _arnoldi_start  # noqa: E402
+from solvers.orbits import Trajectory, arnoldi_start  # noqa: E402
 
 OUT = os.path.join(ROOT, "benchmarks", "multiplier_cost.json")
 
@@ -62,7 +62,7 @@ if __name__ == "__main__":
         op = spla.LinearOperator((U0.size, U0.size), matvec=product, dtype=float)
         t1 = time.perf_counter()
         mu = spla.eigs(op, k=k, ncv=ncv, which="LM", return_eigenvectors=False, tol=1e-10,
-                       v0=_arnoldi_start(U0.size))
+                       v0=arnoldi_start(U0.size))
         seconds = time.perf_counter() - t1
         mu = mu[np.lexsort((mu.imag, -np.round(np.abs(mu), 10)))]
         ref = mu if ref is None else ref

@@ -1,11 +1,11 @@
 """Experiment: the limit points with the Poiseuille ("parallel outflow") outlet traction
-added to the traction-free outlet of MODEL.md.
+added to the traction-free outlet of docs/MODEL.md.
 
 The symmetric-stress traction-free outlet asks for zero shear stress where Poiseuille flow
 has 6 (1 - 2y)/Re; the outlet corners are singular and lower the pressure level of the
 whole channel by ~0.0019 at Re = 200 (rigid channel), which moves the limit points by
 ~0.19 in Re (dp_mid/dRe ~ -0.0098).  Supplying the Poiseuille shear traction at the outlet
-removes both the singularity and the shift.  The "parallel" outlet (MODEL.md's default now)
+removes both the singularity and the shift.  The "parallel" outlet (docs/MODEL.md's default now)
 does the same inside the model; this script keeps the experiment that explained it, and
 prints the default's folds beside it for comparison.
 

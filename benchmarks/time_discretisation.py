@@ -193,7 +193,7 @@ def run_case(level, c_lambda, re, branch, schemes, dts, log, save):
 
 
 def markdown_table(rows):
-    """README table: case x scheme x dt, measured vs the scheme's discrete rate and mu."""
+    """The table of docs/results.md "Time discretisation": case x scheme x dt, measured vs the scheme's discrete rate and mu."""
     out = ["| case | scheme | dt | measured Re, Im | scheme's rate log(z)/dt | measured - rate | "
            "eigenvalue mu | measured - Re mu |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:

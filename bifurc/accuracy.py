@@ -5,14 +5,14 @@ Spatial rungs are the systematic refinement family coarse*r (every mesh count of
 level times r, the same grading: channel/mesh.py), h = mesh_h(r) (1/r up to the rounding of
 the counts to even numbers); temporal rungs are N BDF2 steps
 per period on the first rung's mesh, h = 1/N.  The quantities (new law, parallel outlet,
-p_e = 1.95; all dimensionless, MODEL.md):
+p_e = 1.95; all dimensionless, docs/MODEL.md):
 
 - fold_upper, fold_lower: the two limit points in Re of c_lambda = 1600 (a trace Re 201 ->
   202.8, ds 0.3, through both: benchmarks/fold_convergence.py);
 - p0: p_upstream, the pressure at the inlet's upper corner vertex (x = -Lu, y = 1;
   channel/observables.py) of the steady state at c_lambda = 1600, Re = 100 (one branch there);
 - hopf_re, hopf_omega: the first c_lambda = 100 lower-branch Hopf point of the model (the
-  omega 3.17 mode; README "Which mesh resolves what") on the dynamic family (its own
+  omega 3.17 mode; docs/results.md, "Resolution study") on the dynamic family (its own
   rungs, --hopf-rungs): fine's counts with section C's columns and the rows times r, the
   counts that set this mode (A and B stay fine's; r = 1 is fine, r = 1.5 is `dynamic`),
   h = 1/r.  It starts from fine's trace-located point (HOPF_FINE) and is followed up the
@@ -45,9 +45,17 @@ import time
 
 import numpy as np
 
+from channel.mesh import LEVELS, channel_mesh, scaled_count
 from solvers import linear
+from solvers.orbit_family import normalised_eigenvector
+from solvers.orbits import solve_orbit
 
-from .params import ParameterError, RunFailed
+from .branches import trace_branch
+from .channel import Channel
+from .orbits import ChannelOrbitProblem
+from .params import make_parameters
+from .resolution import relocate_hopf
+
 
 QUANTITIES = ("folds", "p0", "hopf", "period")
 LADDERS = {"folds": ("fold_upper", "fold_lower"), "p0": ("p0",), "hopf": ("hopf_re", "hopf_omega"),
@@ -154,7 +162,6 @@ def lu_seconds(channel, U, par):
 def mesh_h(scale):
     """h of coarse*scale relative to coarse: sqrt(triangles of coarse / triangles), = 1/scale
     when every count scales exactly (integer scales; 1.5 rounds 45 -> 44 and 81 -> 80 columns)."""
-    from channel.mesh import channel_mesh
     return float(np.sqrt(channel_mesh("coarse").n_triangles / channel_mesh("coarse", scale=scale).n_triangles))
 
 
@@ -162,7 +169,6 @@ def dynamic_counts(scale):
     """Mesh counts of the dynamic family's rung r: fine's columns in A and B, section C's
     columns and the rows times r (rounded to even numbers as channel.mesh does); r = 1.5 is
     the `dynamic` level."""
-    from channel.mesh import LEVELS, scaled_count
     a, b, c, rows = LEVELS["fine"]
     return (a, b, scaled_count(c, scale), scaled_count(rows, scale))
 
@@ -175,9 +181,6 @@ def _rung_row(channel, scale, meter, lu, h=None):
 
 def fold_rung(scale):
     """(row, (upper, lower)): the two limit points of c_lambda = 1600 on coarse*scale."""
-    from .branches import trace_branch
-    from .channel import Channel
-    from .params import make_parameters
     ch = Channel("coarse", scale=scale)
     start, stop, ds = FOLD_TRACE
     par = make_parameters(re=start, c_lambda=FOLD_C_LAMBDA)
@@ -193,8 +196,6 @@ def fold_rung(scale):
 
 def p0_rung(scale):
     """(row, p_upstream) of the steady state at c_lambda = 1600, Re = 100 on coarse*scale."""
-    from .channel import Channel
-    from .params import make_parameters
     ch = Channel("coarse", scale=scale)
     par = make_parameters(re=P0_RE, c_lambda=P0_C_LAMBDA)
     with Meter() as m:
@@ -208,9 +209,6 @@ def hopf_rung(scale, re_guess, omega_guess, family="dynamic"):
     branch, c_lambda = 100): hopf = dict(re, omega, start_eigenvalue, u, phi (-J phi = i omega
     B phi)), or dict(lost=reason) when the mode is not there (bifurc.resolution.relocate_hopf:
     no eigenvalue near i omega_guess, a Newton failure or a jump)."""
-    from .channel import Channel
-    from .params import make_parameters
-    from .resolution import relocate_hopf
     if family not in ("dynamic", "coarse"):
         raise ValueError(f"family must be dynamic or coarse (got {family!r})")
     ch = Channel(counts=dynamic_counts(scale)) if family == "dynamic" else Channel("coarse", scale=scale)
@@ -226,11 +224,6 @@ def period_ladder(scale, hopf, steps, amplitude=PERIOD_AMPLITUDE, tol=1e-8, log=
     """Yields (row, (T, Re)) for each N in steps: the cycle of amplitude `amplitude` along the
     Hopf eigenvector (Re free) on coarse*scale, each one started from the previous; log(line)
     after every residual evaluation of the orbit Newton."""
-    from solvers.orbit_family import normalised_eigenvector
-    from solvers.orbits import solve_orbit
-    from .channel import Channel
-    from .orbits import ChannelOrbitProblem
-    from .params import make_parameters
     ch = Channel("coarse", scale=scale)
     par = make_parameters(re=hopf["re"], c_lambda=HOPF_C_LAMBDA)
     problem = ChannelOrbitProblem(ch, par)
@@ -292,154 +285,4 @@ def plot_accuracy(result, path):
 
 # --- the `bifurc accuracy` command ------------------------------------------------------------
 
-def _number_list(name, text, kind, lo, hi, unit):
-    try:
-        values = [kind(x) for x in str(text).split(",")]
-    except ValueError:
-        values = None
-    if (not values or len(values) > 6 or any(not lo <= x <= hi for x in values)
-            or any(b <= a for a, b in zip(values, values[1:]))):
-        raise ParameterError(f"{name} must be 1 to 6 increasing {unit} in [{lo:g}, {hi:g}] separated "
-                               f"by commas (got {text!r})")
-    return values
 
-
-def check_arguments(args):
-    """(quantities, rungs, steps) from the command's arguments; ParameterError otherwise."""
-    names = [q.strip() for q in str(args.quantity).split(",")]
-    if any(q not in QUANTITIES + ("all",) for q in names):
-        raise ParameterError(f"quantity must be folds, p0, hopf, period or all, or a comma list of "
-                               f"them (got {args.quantity!r})")
-    quantities = list(QUANTITIES) if "all" in names else [q for q in QUANTITIES if q in names]
-    rungs = _number_list("rungs", args.rungs, float, 0.5, 4.0, "mesh scales r (coarse*r)")
-    hopf_rungs = _number_list("hopf_rungs", args.hopf_rungs, float, 0.5, 2.5,
-                              "scales r of the dynamic family (section C columns and rows x r)")
-    steps = _number_list("steps", args.steps, int, 10, 2000, "integers (BDF2 steps per period)")
-    if not args.amplitude > 0:
-        raise ParameterError(f"amplitude must be > 0 (got {args.amplitude})")
-    if args.plot and not str(args.plot).lower().endswith((".png", ".pdf", ".svg")):
-        raise ParameterError(f"plot must be a .png, .pdf or .svg file (got {args.plot!r})")
-    return quantities, rungs, hopf_rungs, steps
-
-
-def add_accuracy_command(sub):
-    p = sub.add_parser("accuracy", help="accuracy ladders: folds, p0, a Hopf point and a cycle period "
-                       "on refined meshes and time steps; orders, Richardson limits, cost")
-    p.add_argument("--quantity", default="folds,p0,hopf", help="folds, p0, hopf, period or all, or a "
-                   "comma list (default folds,p0,hopf: folds and p0 ~15 min on r = 1,1.5,2, hopf ~15 min "
-                   "on the dynamic family; period (coarse): 13 min at N = 20, 33 min at N = 40, about "
-                   "twice per doubling; measured on a loaded 2-core machine)")
-    p.add_argument("--rungs", default="1,1.5,2", help="mesh scales r of coarse*r for folds, p0 and "
-                   "period, increasing, in [0.5, 4] (default 1,1.5,2; medium is about coarse*2)")
-    p.add_argument("--hopf-rungs", default=",".join(f"{r:g}" for r in HOPF_RUNGS), help="scales r of "
-                   "the Hopf ladder's dynamic family (fine's counts, section C columns and rows x r; "
-                   "r = 1.5 is the dynamic level), increasing, in [0.5, 2.5] (default 1,1.25,1.5)")
-    p.add_argument("--steps", default="20,40,80", help="BDF2 steps per period of the period ladder, "
-                   "increasing integers >= 10 (default 20,40,80), on the first rung's mesh")
-    p.add_argument("--amplitude", type=float, default=PERIOD_AMPLITUDE, help="amplitude of the "
-                   f"cycle of the period ladder along the Hopf eigenvector (> 0; default {PERIOD_AMPLITUDE})")
-    p.add_argument("--json", metavar="FILE", help="results, rewritten after every rung")
-    p.add_argument("--plot", metavar="FILE", help="cost-error figure (.png, .pdf or .svg)")
-    p.set_defaults(run=run_accuracy)
-    return p
-
-
-def _print_ladder(name, lad):
-    a = lad["analysis"]
-    print(f"{name} ({lad['variable']}):")
-    print(f"  {'rung':>6} {'dofs':>7} {'value':>16} {'seconds':>8} {'LUs':>5} {'LU-eq':>7} {'error':>10}")
-    for i, r in enumerate(lad["rungs"]):
-        err = f"{a['errors'][i]:+10.2e}" if a.get("errors") else f"{'-':>10}"
-        print(f"  {r['rung']:>6g} {r['dofs']:>7d} {r['value']:16.9f} {r['seconds']:8.1f} "
-              f"{r['factorizations']:>5d} {r['lu_equivalents']:7.0f} {err}")
-    orders = ", ".join(f"{p:.3f}" for p in a["orders"]) or "-"
-    limit = f"{a['limit']:.9f}" if a.get("limit") is not None else "-"
-    print(f"  observed orders {orders}; limit {limit}; {a['status']}")
-    if lad.get("lost"):
-        print(f"  mode lost on rung {lad['lost']['rung']:g}: {lad['lost']['reason']}")
-
-
-def _lost(result, quantity, rung, hopf, row, note, where):
-    note(f"accuracy: Hopf mode lost on the {where}: {hopf['lost']}")
-    for name in LADDERS[quantity]:
-        result["ladders"].setdefault(name, {"variable": "mesh", "rungs": [],
-                                            "analysis": extrapolate([], [])})["lost"] = \
-            {"rung": rung, "reason": hopf["lost"], "start_eigenvalue": hopf.get("start_eigenvalue"),
-             "seconds": row["seconds"]}
-
-
-def run_accuracy(args):
-    from .commands import failure_names, note
-    from .storage import write_json
-    quantities, rungs, hopf_rungs, steps = check_arguments(args)
-    result = {"quantities": quantities, "rungs": rungs, "hopf_rungs": hopf_rungs, "steps": steps,
-              "amplitude": args.amplitude,
-              "settings": {"law": "new", "outlet": "parallel", "p_e": 1.95, "fold_c_lambda": FOLD_C_LAMBDA,
-                           "p0": {"re": P0_RE, "c_lambda": P0_C_LAMBDA, "observable": "p_upstream"},
-                           "hopf": {"c_lambda": HOPF_C_LAMBDA, "fine_start": HOPF_FINE,
-                                    "family": "fine's counts, section C columns and rows x r (r = 1.5: dynamic)"},
-                           "period": {"coarse_start": HOPF_COARSE,
-                                      "note": "a coarse-mesh property: the coarse Hopf point is an "
-                                              "under-resolution mode (bifurc.resolution)"}},
-              "ladders": {}}
-    saved = lambda: f"the rungs done are in {args.json}" if args.json else "rungs done: see the progress lines"
-    t_start = time.perf_counter()
-
-    def add(name, variable, row, value):
-        lad = result["ladders"].setdefault(name, {"variable": variable, "rungs": []})
-        lad["rungs"].append({**row, "value": float(value)})
-        lad["analysis"] = extrapolate([r["h"] for r in lad["rungs"]], [r["value"] for r in lad["rungs"]])
-        note(f"accuracy: {name} on {row['mesh']}" + (f", N = {row['rung']}" if variable == "steps" else "")
-             + f" ({row['dofs']} dofs): {value:.10g}, {row['seconds']:.1f} s, {row['factorizations']} LUs, "
-             f"{row['lu_equivalents']:.0f} LU-eq")
-        if args.json:
-            write_json(args.json, result)
-
-    for r in rungs if "folds" in quantities else []:
-        with failure_names(f"accuracy: folds on coarse*{r:g}", saved):
-            row, (up, low) = fold_rung(r)
-        add("fold_upper", "mesh", row, up)
-        add("fold_lower", "mesh", row, low)
-    for r in rungs if "p0" in quantities else []:
-        with failure_names(f"accuracy: p0 on coarse*{r:g}", saved):
-            row, value = p0_rung(r)
-        add("p0", "mesh", row, value)
-    re, omega = HOPF_FINE
-    for r in hopf_rungs if "hopf" in quantities else []:
-        where = f"dynamic family r = {r:g} ({'x'.join(map(str, dynamic_counts(r)))})"
-        with failure_names(f"accuracy: Hopf point on the {where} from Re {re:.6g}, omega {omega:.6g}", saved):
-            row, hopf = hopf_rung(r, re, omega)
-        if "lost" in hopf:
-            _lost(result, "hopf", r, hopf, row, note, where)
-            if args.json:
-                write_json(args.json, result)
-            break
-        row.update(start_eigenvalue=hopf["start_eigenvalue"], newton_iterations=hopf["newton_iterations"])
-        add("hopf_re", "mesh", row, hopf["re"])
-        add("hopf_omega", "mesh", row, hopf["omega"])
-        re, omega = hopf["re"], hopf["omega"]
-    if "period" in quantities:
-        r = rungs[0]
-        note(f"accuracy: period: a COARSE-MESH PROPERTY (a test of the time discretisation): the cycle "
-             f"of the coarse*{r:g} Hopf point near Re {HOPF_COARSE[0]:g}, an under-resolution mode")
-        with failure_names(f"accuracy: the period ladder's Hopf point on coarse*{r:g}", saved):
-            _, first = hopf_rung(r, *HOPF_COARSE, family="coarse")
-        if "lost" in first:
-            raise RunFailed(f"accuracy: period: no Hopf point on coarse*{r:g} to start the cycles from "
-                            f"({first['lost']}); {saved()}")
-        ladder = period_ladder(r, first, steps, args.amplitude, log=note)
-        for N in steps:
-            with failure_names(f"accuracy: period with N = {N} on coarse*{r:g}", saved):
-                row, (T, re_cycle) = next(ladder)
-            row["re"] = re_cycle
-            add("period", "steps", row, T)
-    result["seconds"] = time.perf_counter() - t_start
-    for name, lad in result["ladders"].items():
-        _print_ladder(name, lad)
-    print(f"total {result['seconds']:.0f} s")
-    if args.json:
-        write_json(args.json, result)
-    if args.plot:
-        plot_accuracy(result, args.plot)
-        print(f"wrote {args.plot}")
-    return 0

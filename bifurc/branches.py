@@ -11,13 +11,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from channel.steady import solve_steady
 from continuation import Branch, ContinuationParameters, continuation
 
-from .channel import Channel, channel_of
-from .params import ParameterError, check_finite, check_level, check_positive, check_re, parameters_from_info
-from .problem import PARAMETERS, ChannelProblem
-
-BRANCH_NAMES = ("upper", "intermediate", "lower")
+from .channel import channel_of
+from .crossings import CrossingMonitor
+from .params import (BRANCH_NAMES, ParameterError, check_finite, check_positive, check_re,
+                     parameters_from_info)
+from .problem import ChannelProblem, PARAMETERS
+from .reach import steady_at
+from .stability import (AXIS_STRIP, SpectrumCache, finish_stability, leading_from_observables,
+                        stability_events)
 
 
 def channel_settings(channel, par, param="re"):
@@ -81,8 +85,6 @@ def trace_branch(channel, par, re_start, re_stop, ds=0.5, out=None, resume=None,
     gets its leading eigenvalues and unstable count, and eigenvalue crossings of the
     imaginary axis are located (bifurc.stability).  Returns the continuation Branch (saved
     at `out` after every point)."""
-    from .crossings import CrossingMonitor
-    from .stability import SpectrumCache, finish_stability, stability_events
     if resume is not None:
         branch = Branch.load(resume)
         meta = branch.settings.get("metadata", {})
@@ -147,7 +149,6 @@ def branch_summary(branch: Branch):
     """The JSON view: points and special points (folds), with the run's provenance."""
     obs = branch.observables
     labels = branch_labels(branch)
-    from .stability import leading_from_observables
     meta = branch.settings.get("metadata", {})
     param = meta.get("parameter", "re")
     fixed = {} if param == "re" or "params" not in meta else {"re": meta["params"]["re"]}
@@ -186,7 +187,6 @@ def branch_summary(branch: Branch):
     stability = branch.settings.get("metadata", {}).get("stability")
     if stability is not None:
         w, n = stability["band"]
-        from .stability import AXIS_STRIP
         stats["eigen_band"] = (f"targets i omega, omega = 0 ... {w:g} ({int(n)} targets, more added "
                                f"where the discs leave the strip |Re mu| <= {AXIS_STRIP:g} uncovered), "
                                f"{stability['nev']} eigenvalues each, backend {stability['backend']}")
@@ -211,7 +211,6 @@ def labelled_states(branch: Branch):
 def state_at(channel, branch: Branch, re, label, par):
     """Steady state on the named branch at Re: Newton at fixed Re from the linear
     interpolation between the two stored points of that branch that bracket Re."""
-    from channel.steady import solve_steady
     if label not in BRANCH_NAMES:
         raise ParameterError(f"branch must be one of {', '.join(BRANCH_NAMES)} (got {label!r})")
     seq = [r for r in labelled_states(branch) if r[3] == label]
@@ -230,5 +229,40 @@ def state_at(channel, branch: Branch, re, label, par):
 def steady_on_branch(channel, par, label, log=None):
     """The steady state at par.re on the named branch (bifurc.reach.steady_at: traced from
     low Re through the limit points, for any c_lambda and p_e)."""
-    from .reach import steady_at
     return steady_at(channel, par, label, log=log)[0]
+
+
+BRANCH_HEADER = (f"{'Re':>11} {'y_min':>10} {'y_max':>10} {'p_mid':>10} {'P':>10} {'step':>6} "
+                 f"{'ds':>9} {'Newton':>6}  branch")
+
+
+def branch_row(branch, i, label):
+    o = branch.observables
+    row = (f"{branch.params[i]:11.5f} {o['y_min'][i]:10.6f} {o['y_max'][i]:10.6f} "
+           f"{o['p_mid'][i]:10.6f} {o['P'][i]:10.6f} {i:6d} {branch.step_sizes[i]:9.3g} "
+           f"{branch.newton_iterations[i]:6d}  {label:12s}")
+    if "unstable_count" in o:
+        row += (f" {int(o['unstable_count'][i]):3d} unstable, leading "
+                f"{o['mu_real'][i]:+.5f} {o['mu_imag'][i]:+.5f}i")
+    return row
+
+
+class BranchRows:
+    """Continuation callback: the table row of every new point, on stdout at once."""
+
+    def __init__(self, param="re"):
+        self.param, self.n, self.last = param, 0, None
+
+    def __call__(self, branch):
+        labels = branch_labels(branch)
+        for i in range(self.n, len(branch)):
+            print(branch_row(branch, i, labels[i]), flush=True)
+        self.n = len(branch)
+        if len(branch):
+            self.last = (branch.params[-1], labels[-1])
+
+    def where(self):
+        if self.last is None:
+            return "at its start point"
+        return f"after {self.param} = {self.last[0]:.6g} ({self.last[1]} branch, point {self.n - 1})"
+

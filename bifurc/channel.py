@@ -4,7 +4,7 @@
     >>> st = ch.steady(make_parameters(re=200, c_lambda=1600))
     >>> st.observables["y_min"], st.energy["P"]
 
-All quantities are dimensionless (MODEL.md): lengths on the channel width, pressures on
+All quantities are dimensionless (docs/MODEL.md): lengths on the channel width, pressures on
 rho Q^2 / D^2, energy rates per unit depth.
 """
 from __future__ import annotations
@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from solvers import linear
-from channel.mesh import channel_mesh
+from channel.mesh import LEVELS, channel_mesh, scaled_count
 from channel.model import FluidBeamModel
 from channel.parameters import ModelParameters
 from channel.observables import Observer
@@ -23,6 +23,7 @@ from solvers.newton import NewtonError
 from channel.steady import solve_steady
 
 from .params import GEOMETRY, check_level
+from .reach import steady_at
 
 
 def channel_of(meta, par=None):
@@ -30,6 +31,8 @@ def channel_of(meta, par=None):
     files from before the spec, its named level ("mesh") with the wall-velocity unknowns a
     wall mass needs."""
     spec = meta.get("channel")
+    if spec is None and isinstance(meta.get("mesh"), dict):
+        spec = meta["mesh"].get("channel")         # mesh_info() records it too
     if spec is not None:
         return Channel(**spec)
     level = meta["mesh"]["level"] if isinstance(meta["mesh"], dict) else meta["mesh"]
@@ -57,7 +60,7 @@ class Channel:
         unknowns for a wall mass > 0; beam="rigid" leaves out the beam, its spine map and every
         wall effect; convection=False gives Stokes flow.  counts = (columns in A, B, C, rows)
         builds a custom mesh instead of the level's.  Ld: length of the downstream section
-        (default 30, MODEL.md); another Ld scales the level's section-C columns with it, so
+        (default 30, docs/MODEL.md); another Ld scales the level's section-C columns with it, so
         the column density, and with it the resolution, stays the level's."""
         # what rebuilds this channel (Channel(**spec)), stored in every result file
         self.spec = {"level": level, "scale": float(scale),
@@ -71,7 +74,6 @@ class Channel:
             geometry["Ld"] = float(Ld)
         name = None
         if counts is None and geometry["Ld"] != GEOMETRY["Ld"]:
-            from channel.mesh import LEVELS, scaled_count
             a, b, c, rows = LEVELS[check_level(level)]
             counts = (a, b, scaled_count(c, geometry["Ld"] / GEOMETRY["Ld"]), rows)
             name = f"{level}(Ld={geometry['Ld']:g})"
@@ -85,6 +87,11 @@ class Channel:
         self.options = {"wall_inertia": wall_inertia, "beam": beam, "convection": convection}
         self.model = FluidBeamModel(self.cmesh, wall_inertia=wall_inertia, beam=beam, convection=convection)
         self.observer = Observer(self.model)
+
+    def on_mesh(self, level="coarse", counts=None):
+        """The same channel (geometry and effects) on another mesh level, or on the mesh of
+        `counts` = (columns in A, B, C, rows)."""
+        return Channel(level, counts=counts, Ld=self.cmesh.Ld, **self.options)
 
     def mesh_info(self):
         cm = self.cmesh
@@ -114,7 +121,6 @@ class Channel:
         """Steady state at `par`: Newton from `guess` (its branch is then not known: labelled
         "given guess"), else the path from low Re through any limit points to `branch`
         (None: the first branch met, upper where it exists; see bifurc.reach)."""
-        from .reach import steady_at
         t0 = time.perf_counter()
         a0, f0 = self.model.stats["assembly_seconds"], linear.FACTOR_STATS["factor_seconds"]
         label, info = "given guess", {"path_steps": 0}
@@ -148,3 +154,18 @@ class Channel:
                             "folds_passed": info.get("folds", []), "history": final.history,
                             "start_re": info.get("start_re")},
                            timing, label)
+
+
+def steady_summary(ch, st):
+    return {"params": ch.params_info(st.par), "mesh": ch.mesh_info(),
+            "observables": st.observables,
+            "energy": {"P": st.energy["P"], "F": st.energy["F"], "D": st.energy["D"],
+                       "imbalance": st.energy["imbalance"],
+                       "consistent": {"P": st.energy["P_reaction"], "F": st.energy["F_volume"],
+                                      "D": st.energy["D"], "W_outlet": st.energy["W_outlet"],
+                                      "imbalance": st.energy["imbalance_consistent"]}},
+            "branch": st.branch,
+            "newton": {k: st.newton[k] for k in ("iterations", "residual", "path_steps",
+                                                  "trace_steps", "folds_passed")},
+            "timing": st.timing}
+

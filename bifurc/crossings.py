@@ -32,9 +32,11 @@ from typing import NamedTuple
 import numpy as np
 
 from continuation import HopfCurveProblem, SpecialPoint
+from continuation.normalform import first_lyapunov
 from solvers.newton import NewtonError, newton
 
 from .stability import REAL_TOL, spectrum
+
 
 # Regula falsi ends (a complex pair's then hands over to the Hopf system) when its best
 # |Re mu| has not halved in this many evaluations.  Measured on the fine channel (c_lambda 100, Re 484.75,
@@ -53,7 +55,6 @@ def _upper_half(sp):
     return mu[keep], sp.eigenvectors[:, keep]
 
 
-
 def lyapunov_data(problem, u, p, omega, phi):
     """{l1, c1, law, criticality} of the Hopf point (continuation.normalform; four LUs), or
     {lyapunov_error} when the problem has no second derivatives or the solve fails: the
@@ -61,7 +62,6 @@ def lyapunov_data(problem, u, p, omega, phi):
     for name in ("second_derivative", "third_derivative"):
         if not hasattr(problem, name):
             return {"lyapunov_error": f"the problem has no {name}"}
-    from continuation.normalform import first_lyapunov
     try:
         nf = first_lyapunov(problem, u, p, omega, q=phi)
     except (RuntimeError, ArithmeticError, np.linalg.LinAlgError, ValueError, TypeError) as err:

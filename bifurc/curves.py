@@ -13,10 +13,18 @@ import time
 
 import numpy as np
 
-from continuation import ContinuationParameters, fold_curve, hopf_curve
+from continuation import (Branch, ContinuationParameters, continuation, double_hopf_points,
+                          fold_curve, hopf_curve)
+from continuation.branch import goes_on
+from continuation.codim2 import saved_curve
+from solvers.eigen import eigs_near
 
+from .branches import continuation_parameters, steady_on_branch, trace_branch
+from .crossings import CrossingMonitor
 from .params import ParameterError, check_positive
 from .problem import ChannelProblem
+from .stability import SpectrumCache, finish_stability, stability_events
+
 
 __all__ = ["ChannelTwoParameters", "fold_curve_of_channel", "neutral_curves", "curve_points",
            "checkpoint_paths", "NearAxisSpectrum", "double_hopf_rows"]
@@ -50,7 +58,6 @@ class NearAxisSpectrum:
         return [complex(-d)] + ([complex(-d, abs(omega))] if omega else [])
 
     def __call__(self, J, B, omega=0.0, factorize=None):
-        from solvers.eigen import eigs_near
         result = eigs_near(J, B, self.targets(omega), nev=self.nev, backend=self.backend,
                            tol=self.tol, factorize=factorize, start=self.previous)
         self.previous = result
@@ -59,7 +66,6 @@ class NearAxisSpectrum:
         self.solves += result.solves
         self.seconds += result.seconds
         return result.eigenvalues
-
 
 
 def fold_curve_weights(problem, fold_a, fold_b, c_lambda):
@@ -132,7 +138,7 @@ class ChannelTwoParameters:
         return self.channel.observables(u)
 
 
-def _curve_parameters(c_lo, c_hi, direction, ds, max_steps, re_bounds, save_path=None,
+def curve_parameters(c_lo, c_hi, direction, ds, max_steps, re_bounds, save_path=None,
                       store_states="special"):
     bounds = {"p1": re_bounds} if re_bounds is not None else {}
     return ContinuationParameters(ds=ds, ds_min=1e-4, ds_max=50 * ds, direction=direction,
@@ -179,7 +185,6 @@ def checkpoint_paths(stem):
 
 
 def _finished(path):
-    from continuation.branch import Branch, goes_on
     if path is None or not os.path.exists(path):
         return None
     branch = Branch.load(path)
@@ -201,8 +206,6 @@ def _saved_plan(path, done, max_steps):
     with params (None: its saved settings; else those with the new budget). A curve stopped by
     its old budget goes on when the new one is larger. A budget at or below an interrupted
     curve's points ends it where it is, without another step (a crawling curve, say)."""
-    from continuation import ContinuationParameters
-    from continuation.codim2 import saved_curve
     branch = done if done else saved_curve(path)     # with its LU count
     saved = ContinuationParameters.from_dict(branch.settings["parameters"])
     if max_steps is None or int(max_steps) == saved.max_steps:
@@ -221,7 +224,6 @@ def _saved_plan(path, done, max_steps):
 def _failed(path, exc, log):
     """The saved part of a curve whose run raised `exc` (not an interrupt), marked failed so
     that a resumed run does not try it again; re-raises when nothing was saved."""
-    from continuation.codim2 import saved_curve
     if path is None or not os.path.exists(path):
         raise exc
     branch = saved_curve(path)         # with its LU count, which the summary adds up
@@ -234,7 +236,6 @@ def _failed(path, exc, log):
 
 def _resume_point(path, n):
     """(u, p1, p2, extra) of the last accepted point of a saved curve of n-dof states."""
-    from continuation import Branch
     b = Branch.load(path)
     x, p2 = np.asarray(b.resume["u"]), float(b.resume["p"])
     return x[:n], float(x[n]), p2, x[n + 1:]
@@ -256,7 +257,6 @@ def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=
     again with the same arguments and stem loses nothing). stop_at_cusp: the first curve
     ends just past its cusp (continuation.codim2.StopPast) instead of coming back.
     """
-    from .branches import trace_branch
     for name, value in (("c_lambda_start", c_lambda_start), ("c_lambda_stop", c_lambda_stop)):
         check_positive(name, value)
     if c_lambda_start == c_lambda_stop:
@@ -298,7 +298,7 @@ def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=
             u, re, c, _ = _resume_point(path, fold.state.size)
             branch, _ = fold_curve(problem, u, re, c, budget, resume=path, **common)
         else:
-            prm = _curve_parameters(lo_bound, hi_bound, direction, ds, max_steps, None, path)
+            prm = curve_parameters(lo_bound, hi_bound, direction, ds, max_steps, None, path)
             branch, _ = fold_curve(problem, fold.state, fold.param, float(c_lambda_start), prm,
                                    **common)
         curves.append(branch)
@@ -332,7 +332,6 @@ def double_hopf_rows(problem, curves, log=None):
     (continuation.doublehopf: polyline crossings with distinct omegas, each refined by
     Newton on the double-Hopf system); a crossing whose Newton fails is reported with
     kind "double_hopf_failed" and its interpolated (Re, c_lambda), never as located."""
-    from continuation import double_hopf_points
     t0, lu0 = time.perf_counter(), problem.factorizations
     rows = []
     for r in double_hopf_points(problem, curves):
@@ -388,11 +387,6 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
     one curve to compute or continue; the others are returned as saved (those not begun,
     after it, are left out; one before it not begun is an error). lyapunov: l1 at every
     curve point (observable "l1", four LUs more a point) and the Bautin points."""
-    from continuation import continuation
-    from continuation.codim2 import saved_curve
-    from .branches import continuation_parameters, steady_on_branch
-    from .crossings import CrossingMonitor
-    from .stability import SpectrumCache, finish_stability, stability_events
     lo, hi = (float(x) for x in c_lambda_range)
     if not lo <= c_lambda <= hi or not lo < hi:
         raise ParameterError(f"c_lambda_range must be LO < HI around c_lambda = {c_lambda:g}, "
@@ -448,7 +442,7 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
             else:
                 # every state kept (one state per point, small beside an LU): where
                 # two curves cross, the double-Hopf Newton starts from interpolated ones
-                prm = _curve_parameters(lo, hi, direction, ds, max_steps, (1e-3, re_max),
+                prm = curve_parameters(lo, hi, direction, ds, max_steps, (1e-3, re_max),
                                         path, store_states="all")
                 branch, _ = hopf_curve(problem, h.state, h.param, float(c_lambda),
                                        abs(h.data["omega"]), prm, **weights)

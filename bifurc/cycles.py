@@ -3,11 +3,11 @@
 The DAE R(U, Udot) = B(U) Udot + F(U) of the model is integrated by BDF2 (solvers/timestep.py)
 with the Jacobian factorisation reused over steps.  Every step records the observables
 (p_mid, p_upstream, p_beam_start, p_beam_end, y_min, y_max), the wall height at WALL_SAMPLES
-points, and every term of the energy budget (MODEL.md): instantaneous rates P, F, D (published
+points, and every term of the energy budget (docs/MODEL.md): instantaneous rates P, F, D (published
 forms), P_reaction and F_volume (consistent forms), and the exact rates K, U_kappa, U_lambda,
 P_e together with the stored energies whose time derivatives they are.
 
-Start (MODEL.md): "perturb" takes the steady state of the same branch at c_lambda increased
+Start (docs/MODEL.md): "perturb" takes the steady state of the same branch at c_lambda increased
 by 1 % (the original recipe), "hopf" the steady state plus a small multiple of the real part
 of the least stable complex eigenvector.  The run stops when the oscillation of p_mid has
 saturated (relative change of its amplitude per period below sat_tol; cycles counted
@@ -23,9 +23,14 @@ import time
 import numpy as np
 
 from channel.observables import wall_shape
+from channel.steady import solve_steady
 from solvers.timestep import integrate
 
+from .branches import steady_on_branch
 from .params import ParameterError, check_positive
+from .problem import ChannelProblem
+from .stability import spectrum
+
 
 WALL_SAMPLES = 41
 
@@ -165,15 +170,11 @@ def start_state(channel, par, branch, start, amplitude=START_AMPLITUDE, band=STA
     without omega the least stable pair of the band 0 <= Im mu <= band[0] (band[1] targets).
     The band must hold the mode: the default 1.5 misses the resolved c_lambda = 100 Hopf
     mode (omega 3.17), and the start then excited a slow mode (period about 12) instead."""
-    from channel.steady import solve_steady
-    from .branches import steady_on_branch
     if start not in ("hopf", "perturb"):
         raise ParameterError(f"start must be hopf or perturb (got {start!r})")
     U0 = steady_on_branch(channel, par, branch, log=log)
     if start == "perturb":
         return solve_steady(channel.model, par.replace(c_lambda=1.01 * par.c_lambda), U0).x, U0, None
-    from .problem import ChannelProblem
-    from .stability import spectrum
     sp = spectrum(ChannelProblem(channel, par), U0, par.re, band=band)
     pairs = np.flatnonzero(sp.eigenvalues.imag > 1e-9)
     if not len(pairs):
@@ -293,101 +294,3 @@ def cycle_summary(meta, series, stats, stop_reason, seconds, channel=None):
         out["energy"]["excess"] = {k: avg[k] - out["energy"]["steady"][k] for k in avg}
         out["imbalance_consistent_max"] = float(np.nanmax(np.abs(series["imbalance_consistent"])))
     return out
-
-
-# ---- the `bifurc cycle` command
-
-def _cycle_saved(path, started):
-    """What the cycle checkpoint at `path` holds, for a failure message."""
-    try:
-        if not started or not os.path.isfile(path):
-            return "nothing was saved"
-        with np.load(path, allow_pickle=False) as z:
-            t, steps = float(z["ts"][-1]), json.loads(str(z["stats"]))["steps"]
-    except Exception:
-        return "nothing was saved"
-    return (f"the {steps} steps computed (t = 0 ... {t:.6g}) are saved in {path} "
-            f"(resume with --resume {path})")
-
-
-def cycle_command(args):
-    """`bifurc cycle` (arguments in cli.py): checks, --resume refusals, one progress line per
-    period on stderr, a failure message naming the checkpoint."""
-    from .channel import Channel, channel_of
-    from .commands import _band, _params_from, _print_table, failure_names, note
-    from .params import check_level, parameters_from_info
-    from .resume_check import cycle_record, refuse_contradictions
-    from .storage import write_json
-    integrate_cycle = run_cycle
-    if args.resume is not None:
-        meta = load_checkpoint_meta(args.resume)
-        refuse_contradictions(args, cycle_record(meta), normalize={
-            "band": lambda b: _band(b) if isinstance(b, str) else (float(b[0]), int(b[1]))})
-        par = parameters_from_info(meta["params"])
-        ch = channel_of(meta, par)
-        branch, out = meta["branch"], args.resume
-    else:
-        if args.re is None:
-            raise ParameterError("cycle needs --re (or --resume FILE)")
-        par = _params_from(args)
-        if args.branch not in ("upper", "lower"):
-            raise ParameterError(f"branch must be upper or lower (got {args.branch!r})")
-        if args.start not in ("perturb", "hopf"):
-            raise ParameterError(f"start must be perturb or hopf (got {args.start!r})")
-        check_positive("dt", args.dt)
-        if args.amplitude is not None:
-            if args.start != "hopf":
-                raise ParameterError("--amplitude applies to --start hopf only")
-            check_positive("amplitude", args.amplitude)
-        if (args.band is not None or args.omega is not None) and args.start != "hopf":
-            raise ParameterError("--band and --omega apply to --start hopf only")
-        if args.omega is not None:
-            check_positive("omega", args.omega)
-        if args.periods is None and args.t_end is None:
-            raise ParameterError("cycle needs --periods N (>= 1) or --t-end T (> 0)")
-        if args.periods is not None and args.periods < 1:
-            raise ParameterError(f"periods must be >= 1 (got {args.periods})")
-        if args.t_end is not None:
-            check_positive("t_end", args.t_end)
-        ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
-        branch, out = args.branch, args.out or "cycle.npz"
-    state = {"t": 0.0, "steps": 0, "line": time.perf_counter(), "started": args.resume is not None}
-
-    def step(info):
-        if "stepping" not in state:                     # the clock starts at the first step
-            state.update(stepping=True, line=time.perf_counter())
-        state.update(t=info["t"], steps=info["steps"], started=True)
-        if time.perf_counter() - state["line"] > 30:    # no period for 30 s: say where it is
-            state["line"] = time.perf_counter()
-            note(f"  t = {info['t']:.4f}, {info['steps']} steps, no new period yet")
-
-    def period(k, cycle, t):
-        state["line"] = time.perf_counter()
-        note(f"  period {k}: T = {cycle['period']:.5f}, amplitude of p_mid {cycle['amplitude']:.4e}, "
-             f"mean {cycle['mean']:.6f} (t = {t:.4f}, {state['steps']} steps)")
-
-    where = f"Re = {par.re:g}, c_lambda = {par.c_lambda:g}, {branch} branch, mesh {ch.level}"
-    with failure_names(lambda: (f"time integration at t = {state['t']:.6g} ({where})" if state["started"]
-                                else f"start state of the cycle ({where})"),
-                       lambda: _cycle_saved(out, state["started"])):
-        summary, result = integrate_cycle(ch, par, branch=args.branch, start=args.start, dt=args.dt,
-                                          periods=args.periods, t_end=args.t_end, out=out,
-                                          resume=args.resume, callback=step, log=note,
-                                          on_period=period, amplitude=args.amplitude or START_AMPLITUDE,
-                                          band=_band(args.band) if args.band else START_BAND, omega=args.omega)
-    s = summary
-    rows = [("state", s["state"]), ("stop reason", s["stop_reason"]), ("cycles", s["cycles"]),
-            ("period", s["period"]), ("amplitude of p_mid", s["amplitude_p_mid"]),
-            ("mean p_mid", s["mean_p_mid"]),
-            ("steady p_mid", s["steady_p_mid"]), ("final p_mid", ch.observables(result.U)["p_mid"]),
-            ("steps", s["steps"]), ("dt", s["dt"])]
-    for kind in ("steady", "average", "excess"):
-        for k, v in s["energy"].get(kind, {}).items():
-            rows.append((f"{k} ({kind})", v))
-    rows += [("time per step s", s["timing"]["per_step_s"]), ("total s", s["timing"]["total_s"]),
-             ("checkpoint", out)]
-    _print_table(f"unsteady run, Re = {par.re:g}, c_lambda = {par.c_lambda:g}, {s['branch']} branch, "
-                 f"start {s['start']}, mesh {ch.level}", [r for r in rows if r[1] is not None])
-    if args.json:
-        write_json(args.json, s)
-    return 0

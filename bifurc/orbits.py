@@ -1,7 +1,7 @@
 """Limit cycles of the channel as objects: the channel DAE in the periodic-orbit interface of
 solvers/orbits.py (R(u, udot, p) = B(u) udot + F(u, p), p = Re or c_lambda), a Hopf start from
 the steady state's leading complex eigenpair, and a summary (period, p_mid amplitude,
-multipliers, cost in LU equivalents).  All quantities are dimensionless (MODEL.md).
+multipliers, cost in LU equivalents).  All quantities are dimensionless (docs/MODEL.md).
 """
 from __future__ import annotations
 
@@ -9,14 +9,21 @@ import time
 
 import numpy as np
 
-from solvers import linear
-from solvers.orbit_family import HopfPoint, continue_orbits, cycle_from_hopf, normalised_eigenvector
-from solvers.newton_picard import NewtonPicard, spectral_subspace
-from solvers.orbits import solve_orbit
 from channel.steady import solve_steady
+from continuation.normalform import first_lyapunov
+from solvers import linear
+from solvers.map_hopf import discrete_growth_rate, map_hopf_parameter
+from solvers.newton_picard import NewtonPicard, spectral_subspace
+from solvers.orbit_events import write_npz_atomic
+from solvers.orbit_family import HopfPoint, continue_orbits, cycle_from_hopf, normalised_eigenvector
+from solvers.orbits import solve_orbit
 
-from .cycles import WALL_SAMPLES, ChannelDAE, period_average
-from .problem import PARAMETERS
+from .crossings import hopf_newton
+from .cycles import ChannelDAE, WALL_SAMPLES, period_average
+from .problem import ChannelProblem, PARAMETERS
+from .stability import spectrum
+from .storage import json_ready
+
 
 __all__ = ["ChannelOrbitProblem", "hopf_point_from_spectrum", "orbit_cost", "channel_cycle_from_hopf",
            "channel_orbit", "channel_family", "orbit_series", "orbit_energy", "describe_orbit",
@@ -27,7 +34,7 @@ __all__ = ["ChannelOrbitProblem", "hopf_point_from_spectrum", "orbit_cost", "cha
 class ChannelOrbitProblem:
     """The channel model at `par` with `name` (re or c_lambda) = p, as a periodic-orbit problem.
     B(u) = model.mass(u, par) includes the wall terms c_d M_b and m M_b of par (wall_damping,
-    wall_mass; MODEL.md "Optional wall effects"); it does not depend on the orbit parameter
+    wall_mass; docs/MODEL.md "Optional wall effects"); it does not depend on the orbit parameter
     (re, c_lambda, p_e or T), so dR/dp is the parameter derivative of R at the given udot."""
 
     def __init__(self, channel, par, name="re"):
@@ -88,9 +95,6 @@ def map_hopf_state(channel, par, U, sp, lam, N, band, log=None):
     The returned state is the last evaluated, the start's base (the cycles' amplitudes are
     measured from it);
     history: (Re, eigenvalue, map growth rate) of every evaluation."""
-    from solvers.map_hopf import map_hopf_parameter
-    from .problem import ChannelProblem
-    from .stability import spectrum
     at = {float(par.re): (U, par, sp, complex(lam))}
     last = [U, complex(lam)]
 
@@ -148,9 +152,6 @@ def hopf_normal_form(channel, par, U, omega):
     """(HopfNormalForm, HopfNewton) of the equations' Hopf point nearest the steady state U at
     par (Newton on the Hopf system in Re from the pair near i omega, then
     continuation.normalform.first_lyapunov: about ten LUs in all)."""
-    from continuation.normalform import first_lyapunov
-    from .crossings import hopf_newton
-    from .problem import ChannelProblem
     problem = ChannelProblem(channel, par, energy=False)
     h = hopf_newton(problem, U, par.re, omega)
     return first_lyapunov(problem, h.u, h.p, h.omega, q=h.phi), h
@@ -162,7 +163,6 @@ def normal_form_guess(nf, hopf, lam, N):
     (the period map's Hopf point: its state, Re, and the N-step map's period of the mode lam
     there, solvers.map_hopf), so the base's O(h^2) shift is kept and only the cycle's growth
     comes from the normal form."""
-    from solvers.map_hopf import discrete_growth_rate
     _, T_base = discrete_growth_rate(lam, N)
     u = np.asarray(hopf.u, dtype=float)
 
@@ -238,10 +238,10 @@ def steady_near(channel, par, guess, tol=1e-9):
 def orbit_energy(channel, par, series, T, U_steady):
     """Period averages over [0, T] of the energy rates (bifurc.cycles.period_average, the
     trapezoid `bifurc cycle` uses), the steady values at the same parameters and the excess
-    average - steady (MODEL.md "Energy budget"); plus the consistent balance of the averages
+    average - steady (docs/MODEL.md "Energy budget"); plus the consistent balance of the averages
     (P_r + F_vol + W_outlet - D) / D, which vanishes up to the O(h^2) time error because the
     stored energies are periodic, the same in the published forms (P + F - D) / D and for the
-    excess (P_x + F_x - D_x) / P_x (MODEL.md: a few % in the published forms), and
+    excess (P_x + F_x - D_x) / P_x (docs/MODEL.md: a few % in the published forms), and
     max |imbalance_consistent| over the period."""
     e = channel.energy(U_steady, par)
     steady = {k: float(e[k]) for k in ENERGY_AVERAGES}
@@ -305,8 +305,6 @@ def save_orbits(path, channel, rows, series, U0s, steady_walls, meta):
     while writing leaves the previous file); path gets .npz appended if it has no such ending."""
     import json
     import os
-    from solvers.orbit_events import write_npz_atomic
-    from .storage import _plain
     k = max(len(r["multipliers"]) for r in rows)
     mu = np.full((len(rows), k), np.nan + 0j)
     for i, r in enumerate(rows):
@@ -317,7 +315,7 @@ def save_orbits(path, channel, rows, series, U0s, steady_walls, meta):
     write_npz_atomic(path, kind="orbit", p=[r["p"] for r in rows], T=[r["T"] for r in rows],
                      multipliers=mu, wall=walls, steady_wall=np.array(steady_walls),
                      l=np.linspace(0, channel.cmesh.L, WALL_SAMPLES), U0=np.array(U0s),
-                     steady_p_mid=[r["steady_p_mid"] for r in rows], meta=json.dumps(_plain(meta)),
+                     steady_p_mid=[r["steady_p_mid"] for r in rows], meta=json.dumps(json_ready(meta)),
                      **{k: np.array([s[k] for s in series]) for k in TRACE_KEYS})
 
 

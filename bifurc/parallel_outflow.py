@@ -1,10 +1,15 @@
 """The traction-free outlet with the Poiseuille shear traction supplied at it: the experiment
-that explained the limit points of REFERENCE.md before the parallel outlet existed as a model
+that explained the limit points of docs/REFERENCE.md before the parallel outlet existed as a model
 option (benchmarks/outlet_experiment.py compares the two).  R(u, Re) - load / Re, load / Re being the discrete
 outlet shear traction int 6 (1 - 2y)/Re v2 dy of Poiseuille flow."""
 import numpy as np
 from skfem import ElementTriP2, FacetBasis, LinearForm
 
+from continuation import continuation
+from solvers.newton import newton
+
+from .branches import continuation_parameters
+from .params import make_parameters
 from .problem import ChannelProblem
 
 
@@ -44,10 +49,6 @@ class ParallelOutflow(ChannelProblem):
 
 
 def parallel_outflow_folds(channel, re0=201.0, re1=202.8):
-    from .branches import continuation_parameters
-    from .params import make_parameters
-    from continuation import continuation
-    from solvers.newton import newton
     par = make_parameters(re=re0, outlet="traction-free")
     pb = ParallelOutflow(channel, par)
     U = newton(lambda x: pb.residual(x, re0), lambda x: pb.jacobian(x, re0), channel.steady(par).U).x

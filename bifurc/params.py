@@ -9,8 +9,11 @@ from channel.parameters import LAWS, OUTLETS, ModelParameters
 
 GEOMETRY = {"Lu": 5.0, "L": 5.0, "Ld": 30.0}
 
+# the steady branches in the order a trace from low Re meets them (bifurc.reach)
+BRANCH_NAMES = ("upper", "intermediate", "lower")
+
 # The steady model's range in Re.  Every result bifurc measures lies at Re <= 600 (the limit
-# points near 202, the neutral curves); MODEL.md's range of interest is 190-400.  Beyond
+# points near 202, the neutral curves); docs/MODEL.md's range of interest is 190-400.  Beyond
 # RE_MAX the 2D steady laminar flow is no longer what a channel carries (plane channel flow
 # turns turbulent from a centreline, half-width Reynolds number near 1000, 0.75 Re here),
 # and the meshes stop resolving it: coarse's energy budget in its published form, which
@@ -94,7 +97,7 @@ def make_parameters(re=200.0, c_lambda=1600.0, p_e=1.95, T=0.0, h=0.01, c_kappa=
     outside_range=True), c_lambda > 0, p_e finite, T finite,
     h > 0, c_kappa > 0 or None (= h^2/12 c_lambda), law in {new, old}, outlet in
     {parallel (default), traction-free}, wall_mass >= 0 and wall_damping >= 0 (default 0,
-    MODEL.md "Optional wall effects"; wall_mass > 0 needs Channel(..., wall_inertia=True))."""
+    docs/MODEL.md "Optional wall effects"; wall_mass > 0 needs Channel(..., wall_inertia=True))."""
     return ModelParameters(
         wall_mass=_nonnegative("wall_mass", wall_mass),
         wall_damping=_nonnegative("wall_damping", wall_damping),

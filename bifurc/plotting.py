@@ -5,7 +5,12 @@ from __future__ import annotations
 import matplotlib.pyplot as plt
 import numpy as np
 
-from channel.observables import wall_shape  # noqa: E402
+from channel.observables import wall_shape
+from continuation import Branch
+
+from .branches import branch_labels
+from .cycles import WALL_SAMPLES, oscillation
+from .params import BRANCH_NAMES
 
 
 def wall_of(ch, U):
@@ -40,7 +45,6 @@ def plot_steady_states(ch, states, path):
 def branch_curve(branch):
     """Re, observables and branch labels of the points with the folds inserted where they
     lie, so that each drawn branch ends exactly at its limit point."""
-    from .branches import branch_labels
     labels = branch_labels(branch)
     names = ("y_min", "y_max", "p_mid")
     rows = [(i, branch.params[i], [branch.observables[k][i] for k in names], labels[i])
@@ -58,7 +62,6 @@ def branch_curve(branch):
 def plot_branch(branch, path, title=None):
     """Bifurcation diagram: y_min, y_max and p_mid against Re; line style by steady branch
     (upper solid, intermediate dashed, lower dash-dotted); folds (and Hopf points) marked."""
-    from .branches import BRANCH_NAMES
     re, obs, labels = branch_curve(branch)
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 7), sharex=True)
     styles = {"upper": "-", "intermediate": "--", "lower": "-."}
@@ -113,7 +116,6 @@ def plot_cycle(path, out):
     the wall pressures at the two ends of the beam; wall perturbations y_b(l, t) - y_b0(l)
     at eight instants of the last full period (or of the run, if no period completed)."""
     import json
-    from .cycles import WALL_SAMPLES, oscillation
     meta = json.loads(open(f"{path}.meta.json").read())
     with np.load(path, allow_pickle=False) as f:
         s = {k.split(":", 1)[1]: f[k] for k in f.files if k.startswith("series:")}
@@ -330,7 +332,6 @@ def plot_file(path, out=None):
     (plot_orbit) or a curves file (JSON of foldcurve / neutral: the Re-c_lambda plane)."""
     import json
     import os
-    from continuation import Branch
     out = out or os.path.splitext(path)[0] + ".png"
     if path.endswith(".json"):
         with open(path) as f:

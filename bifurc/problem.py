@@ -20,6 +20,9 @@ import scipy.sparse as sp
 
 from continuation.complexstep import complex_step, symmetric_second
 from solvers.linear import factorize
+from solvers.newton import ROW_FLOOR
+
+from .stability import stability_observables
 
 COMPLEX_STEP = 1e-30
 PARAMETERS = ("re", "c_lambda", "p_e", "T")
@@ -45,7 +48,6 @@ class ChannelProblem:
         """Divide every row by max(1, ROW_FLOOR / tol sum_j |J_ij|) at (u, p), fixed from now
         on: the same zero set, but a max-norm tolerance tol becomes reachable for rows with
         huge coefficients (the beam rows at c_lambda = 1e12; solvers.newton.ROW_FLOOR)."""
-        from solvers.newton import ROW_FLOOR
         J = self.model.jacobian(u, None, self.par(p))
         s = np.maximum(1.0, ROW_FLOOR / tol * np.asarray(abs(J).sum(axis=1)).ravel())
         self.row_scale = None if np.all(s == 1.0) else s
@@ -129,6 +131,5 @@ class ChannelProblem:
             e = self.channel.energy(u, self.par(p))
             obs.update(P=e["P"], D=e["D"], F=e["F"], P_reaction=e["P_reaction"])
         if self.spectrum is not None:
-            from .stability import stability_observables
             obs.update(stability_observables(self.spectrum(u, p)))
         return obs

@@ -29,10 +29,10 @@ import time
 
 from continuation import ContinuationParameters, Event, continuation
 from channel.steady import REFERENCE_START, START_RE, low_re_start, smallest_area_ratio, solve_steady
+from channel.transfer import transfer_state
 from solvers.newton import NewtonError
 
-from .branches import BRANCH_NAMES
-from .params import ParameterError
+from .params import BRANCH_NAMES, ParameterError
 from .problem import ChannelProblem
 
 
@@ -251,9 +251,7 @@ def _from_coarse(channel, par, branch, log, ds):
     The coarse statics are converged to 2e-4 in Re (bifurc.resolution), so away from the
     limit points the coarse branch and this mesh's are the same branch: on fine or dynamic
     the path's tens of Newton solves cost coarse's instead of theirs."""
-    from channel.transfer import transfer_state
-    from .channel import Channel
-    coarse = Channel("coarse", Ld=channel.cmesh.Ld, **channel.options)
+    coarse = channel.on_level("coarse")
     try:
         U, label, info = steady_at(coarse, par, branch, log=log, ds=ds)
     except (ParameterError, NewtonError):

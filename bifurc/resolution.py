@@ -2,7 +2,7 @@
 
 `VALIDITY` is the one table of what each named mesh level resolves, from measured ladders
 (benchmarks/accuracy.py, fold_convergence.py, hopf_resolution.py, dynamic_resolution.py;
-docs in the README): every command that reports eigenvalues, Hopf points, neutral curves or
+docs/results.md, "Which mesh resolves what"): every command that reports eigenvalues, Hopf points, neutral curves or
 orbits reads it and, on a level not validated for them, prints one note line (and puts
 it in the JSON).  A note, never an error.
 
@@ -21,18 +21,20 @@ import time
 
 import numpy as np
 
+from channel.mesh import scaled_count
 from channel.steady import solve_steady
 from channel.transfer import transfer_state
 from solvers.linear import release_unused_analyses
 from solvers.newton import NewtonError
 
-from .channel import Channel
-from .crossings import hopf_newton
+from .crossings import hopf_newton, lyapunov_data
 from .problem import ChannelProblem
 from .stability import spectrum
 
+
 __all__ = ["VALIDITY", "NEXT_RUNG", "validity", "resolution_note", "next_rung", "relocate_hopf",
-           "check_hopf", "check_eigenvalues", "check_leading_hopf", "check_curve_points", "format_hopf_check"]
+           "check_hopf", "check_eigenvalues", "check_leading_hopf", "check_curve_points", "format_hopf_check",
+           "nearest_hopf"]
 
 NEXT_RUNG = 1.25          # the check's rung: every count times 1.25 (~1.56 x the dofs)
 HOPF_JUMP = (25.0, 0.25)  # |d Re| and |d omega| / omega beyond which the mode is lost
@@ -91,9 +93,8 @@ def resolution_note(level, what="eigenvalues and Hopf points"):
 def next_rung(channel, scale=NEXT_RUNG):
     """The channel on the next rung: every mesh count times `scale` (the same grading, the
     same geometry and model options)."""
-    from channel.mesh import scaled_count
     counts = tuple(scaled_count(c, scale) for c in channel.cmesh.counts)
-    return Channel(counts=counts, Ld=channel.cmesh.Ld, **channel.options)
+    return channel.on_mesh(counts=counts)
 
 
 def _nearest_pair(problem, u, p, omega, nev=4):
@@ -253,3 +254,23 @@ def _spread_in_log_c(params, stored, count):
             break
         picks.append(stored[min(free, key=lambda j: abs(logs[j] - t))])
     return sorted(picks)
+
+
+def nearest_hopf(ch, par, U, eigenvalues, log=None):
+    """The Hopf point of the complex pair nearest the axis, by Newton on the Hopf system in
+    Re from U (bifurc.resolution.relocate_hopf), with its normal form (crossings.lyapunov_data):
+    a JSON-ready dict, or {"lost": why}."""
+    lam = np.asarray(eigenvalues, dtype=complex)
+    pairs = lam[lam.imag > 1e-6]
+    if pairs.size == 0:
+        return {"lost": "no complex eigenvalue in the band searched"}
+    mu = pairs[np.argmin(np.abs(pairs.real))]
+    h = relocate_hopf(ch, par, U, par.re, float(mu.imag), log=log)
+    if "lost" in h:
+        return {"from_eigenvalue": [float(mu.real), float(mu.imag)], **h}
+    at = par.replace(re=float(h["re"]))
+    form = lyapunov_data(ChannelProblem(ch, at, energy=False), h["u"], float(h["re"]),
+                         float(h["omega"]), h["phi"])
+    return {"from_eigenvalue": [float(mu.real), float(mu.imag)], "re": float(h["re"]),
+            "omega": float(h["omega"]), "newton_iterations": h["newton_iterations"], **form}
+

@@ -1,7 +1,7 @@
 """Linear stability of steady states and its changes along a branch.
 
 A steady state U0 of B(U) Udot + F(U) = 0 is stable when every finite eigenvalue mu of
-    J phi = mu B phi,   J = -dF/dU(U0),  B = B(U0)     (MODEL.md)
+    J phi = mu B phi,   J = -dF/dU(U0),  B = B(U0)     (docs/MODEL.md)
 has a negative real part.  The finite eigenvalues nearest a few targets on the imaginary
 axis are found by shift-invert (solvers/eigen.py); the band searched is always reported.
 

@@ -9,13 +9,13 @@ import tempfile
 import numpy as np
 
 
-def _plain(obj):
+def json_ready(obj):
     if isinstance(obj, dict):
-        return {str(k): _plain(v) for k, v in obj.items()}
+        return {str(k): json_ready(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_plain(v) for v in obj]
+        return [json_ready(v) for v in obj]
     if isinstance(obj, np.ndarray):
-        return _plain(obj.tolist())
+        return json_ready(obj.tolist())
     if isinstance(obj, (np.floating,)):
         return float(obj)
     if isinstance(obj, (np.integer,)):
@@ -53,7 +53,7 @@ def _replacing(path, mode):
 def write_json(path, obj):
     """Write obj as JSON to path atomically (a reader never sees a half-written file)."""
     with _replacing(path, "w") as f:
-        json.dump(_plain(obj), f, indent=2)
+        json.dump(json_ready(obj), f, indent=2)
         f.write("\n")
 
 
@@ -61,7 +61,7 @@ def save_state(path, U, info):
     """One state vector U and its JSON-able description `info` (parameters, mesh, what it is)
     as an .npz (keys U and info), atomically; load_state reads it back."""
     with _replacing(path, "wb") as f:
-        np.savez(f, U=np.asarray(U, dtype=float), info=np.array(json.dumps(_plain(info))))
+        np.savez(f, U=np.asarray(U, dtype=float), info=np.array(json.dumps(json_ready(info))))
     return os.fspath(path)
 
 

@@ -6,7 +6,7 @@ a = x_b' = (1 + dx', dy'), c = x_b'' = (dx'', dy''):
 
     stretch lambda = |a|,   dtheta/dl = theta' = (a1 c2 - a2 c1) / lambda^2.
 
-Internal virtual work (both laws; MODEL.md): int [ F1 dlambda + M dtheta' ] dl with
+Internal virtual work (both laws; docs/MODEL.md): int [ F1 dlambda + M dtheta' ] dl with
 F1 = T + c_lambda (lambda - 1) and M = c_kappa theta' ("new": the variation of the energy
 U = int c_kappa/2 theta'^2 + T (lambda - 1) + c_lambda/2 (lambda - 1)^2, so the discrete
 energy budget closes exactly) or M = c_kappa theta'/lambda = c_kappa kappa ("old", Cai & Luo).
@@ -149,7 +149,7 @@ def stored_energies(el: BeamElements, q_local, T, c_lambda, c_kappa, p_e):
     """Energies of the beam state: bending int c_kappa/2 theta'^2 dl (the "new" law's
     energy), stretching int T (lambda - 1) + c_lambda/2 (lambda - 1)^2 dl, and the potential
     of the external pressure -p_e int x_b' y_b dl (its time derivative is the work rate P_e
-    of MODEL.md)."""
+    of docs/MODEL.md)."""
     a1, a2, c1, c2 = el.strains(q_local)
     lam = (a1 * a1 + a2 * a2) ** 0.5
     tp = (a1 * c2 - a2 * c1) / lam**2
@@ -162,7 +162,7 @@ def stored_energies(el: BeamElements, q_local, T, c_lambda, c_kappa, p_e):
 def mass_matrix(el: BeamElements):
     """Consistent Hermite mass matrix per unit mass, int N^T N dl over the reference length,
     the same for both displacement components: (ne, 8, 8) in the local dof order.  The wall
-    inertia m (MODEL.md, "Optional wall effects") adds m M_b d^2q/dt^2 to the beam rows and
+    inertia m (docs/MODEL.md, "Optional wall effects") adds m M_b d^2q/dt^2 to the beam rows and
     the wall damping c_d adds c_d M_b dq/dt."""
     NN = np.einsum("eq,eqk,eql->ekl", el.w, el.N, el.N)
     M = np.zeros((el.ne, 8, 8))

@@ -18,6 +18,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
 
+from solvers.eigen import eigs_near
 from solvers.newton import newton
 
 
@@ -105,7 +106,6 @@ class FrozenWall:
 
     def eigenvalues(self, Uf, par, targets, nev=8, backend="slepc", tol=1e-10):
         """Finite eigenvalues of (-J_ff, B_ff) near targets (solvers.eigen.eigs_near)."""
-        from solvers.eigen import eigs_near
         A = -self.jacobian(Uf, par)
         M = self.mass(Uf, par)
         return eigs_near(A, M, targets, nev=nev, backend=backend, tol=tol)

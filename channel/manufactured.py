@@ -1,6 +1,6 @@
 """Manufactured solutions of the time-dependent fluid-beam system, for verification.
 
-The exact solution (MODEL.md's equations, not the code's weak form):
+The exact solution (docs/MODEL.md's equations, not the code's weak form):
 - beam: material point l at x_b(l, t) = (l + dx, 1 + dy) with
       dy = a sin^4(pi l / L) g(t),   dx = b sin^4(pi l / L) cos(pi l / L) g(t),
   clamped ends hold (dx = dy = dy' = 0 at l = 0, L); the fourth power makes the exact fields
@@ -26,7 +26,7 @@ Forcing (added to the model's rows by subtracting a vector S(t), `ForcedDAE`):
   Hermite interpolant q_I), plus the outlet load int (sigma n - [parallel] (1/Re)(grad u)^T n)
   . v ds of the exact solution; the rows of the beam's fluid nodes go to the beam rows
   through C^T, as in the model;
-- beam rows: -int (dF/dl + lambda q) . N_k dl, the residual of MODEL.md's strong beam
+- beam rows: -int (dF/dl + lambda q) . N_k dl, the residual of docs/MODEL.md's strong beam
   equations (per law) with the exact fluid traction -sigma e2 and p_e, against the Hermite
   test functions N_k (it is the beam's virtual-work residual, derived independently of
   channel/beam.py);
@@ -41,7 +41,7 @@ import numpy as np
 import scipy.sparse as sp
 from skfem import ElementTriP2, FacetBasis, MeshTri
 
-from channel.manufactured_exact import (ExactSolution, _beam_terms, beam_alone, beam_displacement,  # noqa: F401
+from channel.manufactured_exact import (ExactSolution, beam_terms, beam_alone, beam_displacement,  # noqa: F401
                                 beam_source, fluid_fields, jets, pressure, spine_coordinates,
                                 stress_traction)
 from channel import fluid as fl
@@ -151,7 +151,7 @@ class Forcing:
         return out
 
     def beam_source(self, t):
-        """-int (dF/dl + lambda q) . N_k dl (full beam dofs), MODEL.md's strong equations."""
+        """-int (dF/dl + lambda q) . N_k dl (full beam dofs), docs/MODEL.md's strong equations."""
         return beam_source(self.model.beam, self.par, self.sol, t)
 
 

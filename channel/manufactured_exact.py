@@ -136,8 +136,8 @@ def _pressure(sol: ExactSolution):
 
 
 @functools.lru_cache(maxsize=None)
-def _beam_terms(sol: ExactSolution, law):
-    """The strong beam equations of MODEL.md without the fluid stress:
+def beam_terms(sol: ExactSolution, law):
+    """The strong beam equations of docs/MODEL.md without the fluid stress:
     returns f(l, t, c_kappa, c_lambda, T, p_e) -> (E1', E2', lambda, e1x, e1y), with
     E1 = E1' + lambda sigma1 and E2 = E2' + lambda sigma2."""
     ex = _explicit(sol)
@@ -253,12 +253,12 @@ def stress_traction(sol, par, xi, eta, x, y, t, normal):
 
 def beam_source(el, par, sol: ExactSolution, t, split=False):
     """Beam-row forcing on the Hermite elements el (full dofs 4 (ne + 1)):
-    -int (dF/dl + lambda q) . N_k dl, q = -sigma e2 - p_e e2, with MODEL.md's strong equations
+    -int (dF/dl + lambda q) . N_k dl, q = -sigma e2 - p_e e2, with docs/MODEL.md's strong equations
     for par.law.  split=True returns (the whole source, the part int (sigma e2) . N_k ds of
     the exact fluid traction alone)."""
     l = el.nodes[:-1, None] + el.s[None, :] * el.h[:, None]                # (ne, nq)
     E1, E2, lam, e1x, e1y = [np.broadcast_to(v, l.shape) for v in
-                             _beam_terms(sol, par.law)(l, t, par.ck, par.c_lambda, par.T, par.p_e)]
+                             beam_terms(sol, par.law)(l, t, par.ck, par.c_lambda, par.T, par.p_e)]
     e1 = np.array([e1x, e1y])
     e2 = np.array([-e1y, e1x])
     d = beam_displacement(sol, l, t)

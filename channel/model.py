@@ -1,7 +1,7 @@
 """The discrete fluid-beam system R(U, Udot; par) = B(U) Udot + F(U; par), a sum of effects.
 
 The layout (channel/layout.py) fixes the unknowns, the spine map and one sparse pattern; the
-effects (channel/effects/) are the terms of MODEL.md, each adding its residual, Jacobian,
+effects (channel/effects/) are the terms of docs/MODEL.md, each adding its residual, Jacobian,
 mass and parameter-derivative contributions.  The list is chosen once, by what a run asks:
 
     elastic wall (default): inertia, convection, ale, pressure, viscous, outlet, beam,

@@ -1,4 +1,4 @@
-"""Observables and the energy budget of a state (MODEL.md, "Observables" and "Energy budget").
+"""Observables and the energy budget of a state (docs/MODEL.md, "Observables" and "Energy budget").
 
 Observables: y_min, y_max (exact extremes of the cubic Hermite wall), p_mid (fluid
 pressure at the beam's material midpoint: a mesh vertex that moves with it), the pressure
@@ -22,6 +22,7 @@ import numpy as np
 from skfem import FacetBasis, ElementTriP1, ElementTriP2
 
 from . import fluid as fl
+from .beam import hermite, internal_forces, pressure_load, stored_energies
 
 
 class Observer:
@@ -77,7 +78,6 @@ class Observer:
         _, _, q = model.split(U)
         states, *_ = model._fluid_states(U, None)
         E_K = sum(float(np.sum(s.W * np.einsum("eqi,eqi->eq", s.u, s.u))) / 2 for s in states.values())
-        from .beam import stored_energies
         out = {"E_K": E_K}
         if par.wall_mass:
             out["E_wall"] = model.effects["wall_inertia"].kinetic_energy(model, U, par)
@@ -90,7 +90,7 @@ class Observer:
         F_volume, W_outlet and the imbalances (P + F - D)/D, (P_r + F_vol + W_outlet - D)/D.  With Udot (a
         moving state) also the exact rates of the stored energies, K (kinetic), U_kappa,
         U_lambda, P_e, and the consistent imbalance (P_r + F_vol + W_outlet + P_e - K - D -
-        U_kappa - U_lambda - K_wall - D_wall)/D (wall terms: MODEL.md, "Optional wall
+        U_kappa - U_lambda - K_wall - D_wall)/D (wall terms: docs/MODEL.md, "Optional wall
         effects"; 0 by default), which vanishes to solver tolerance for a solution of the DAE; here
         F_vol = -int J [(L (u - w)) . u - div_x(w) |u|^2/2] dX is the ALE volume form."""
         model = self.model
@@ -124,7 +124,6 @@ class Observer:
         if Udot is not None:
             Uk = Ul = Pe = K_w = D_w = 0.0
             if model.elastic:
-                from .beam import internal_forces, pressure_load
                 *_, qdot = model.split(U, Udot)
                 ql = q[model.beam.dofs]
                 f = internal_forces(model.beam, ql, par.law, jacobian=False)
@@ -166,7 +165,6 @@ def wall_extremes(beam, q):
 def wall_shape(beam, q, per_element=8):
     """Sampled deformed wall: material coordinate l and position (x_b, y_b)."""
     s = np.linspace(0, 1, per_element + 1)[:-1]
-    from .beam import hermite
     N, _, _ = hermite(s, beam.h)                                 # (ne, ns, 4)
     ql = q[beam.dofs]
     dx = np.einsum("esk,ek->es", N, ql[:, [0, 1, 4, 5]]).ravel()

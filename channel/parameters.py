@@ -1,4 +1,4 @@
-"""The dimensionless parameters of MODEL.md, as one frozen object."""
+"""The dimensionless parameters of docs/MODEL.md, as one frozen object."""
 from __future__ import annotations
 
 import dataclasses
@@ -10,7 +10,7 @@ OUTLETS = ("parallel", "traction-free")
 
 @dataclass(frozen=True)
 class ModelParameters:
-    """Dimensionless parameters of MODEL.md (defaults of the reference results)."""
+    """Dimensionless parameters of docs/MODEL.md (defaults of the reference results)."""
     re: float = 200.0          # Reynolds number
     c_lambda: float = 1600.0   # extensional stiffness
     p_e: float = 1.95          # external pressure
@@ -18,9 +18,9 @@ class ModelParameters:
     h: float = 0.01            # beam thickness (sets c_kappa = h^2/12 c_lambda)
     c_kappa: float | None = None   # bending stiffness; None: h^2/12 c_lambda
     law: str = "new"           # constitutive law, "new" or "old"
-    outlet: str = "parallel"   # outlet condition, "parallel" or "traction-free" (MODEL.md)
+    outlet: str = "parallel"   # outlet condition, "parallel" or "traction-free" (docs/MODEL.md)
     wall_mass: float = 0.0     # wall inertia m per unit reference length (rho D); > 0 needs
-                               # a model built with wall_inertia=True (MODEL.md)
+                               # a model built with wall_inertia=True (docs/MODEL.md)
     wall_damping: float = 0.0  # external viscous wall damping c_d per unit reference length
 
     @property

@@ -36,6 +36,7 @@ import numpy as np
 import scipy.linalg as la
 import scipy.sparse as sp
 
+from .branch import Branch
 from .engine import continuation
 from .events import BoundEvent, Event
 from .foldcurve import FoldCurveProblem
@@ -224,7 +225,6 @@ def _save_borders(curve, path, index, p2, lu):
 def saved_curve(path):
     """A saved curve (finished or interrupted) as a Branch, with statistics
     "lu_factorizations" (an interrupted file keeps its count in the side file)."""
-    from .branch import Branch
     branch = Branch.load(path)
     branch.statistics.setdefault("lu_factorizations", _saved_lu(borders_path(os.fspath(path))))
     return branch
@@ -283,7 +283,6 @@ def _run(curve, x0, p2, params, events, callback, metadata, resume=None):
             callback(branch)
     restored, before = None, 0
     if resume is not None:          # a saved curve (x0, p2: its last point) goes on
-        from .branch import Branch
         saved = Branch.load(resume)
         # LUs before the kill: a finished file has them, an interrupted one the side file
         before = saved.statistics.get("lu_factorizations", _saved_lu(side))

@@ -33,6 +33,7 @@ import warnings
 import numpy as np
 import scipy.sparse as sp
 
+from .normalform import first_lyapunov
 from .twoparam import BorderedCurveBorders, TwoParameterProblem, extended_weights, refined_solve
 
 __all__ = ["HopfCurveProblem", "BorderedByBlocks"]
@@ -246,7 +247,6 @@ class HopfCurveProblem(BorderedCurveBorders):
         last point (the observable and the Bautin event ask for the same one)."""
         key = (np.asarray(x).tobytes(), float(p2))
         if self._normal_form[0] != key:
-            from .normalform import first_lyapunov
             n, omega = self.n, float(x[self.n + 1])
             v, _ = self.eigenvectors(x, p2)      # (J - i omega B) v = 0
             q = np.conj(v) if omega > 0 else v   # first_lyapunov's (J + i |omega| B) q = 0

@@ -1,7 +1,7 @@
 """Finite eigenvalues of the pencil (A, M) near given targets, by shift-invert.
 
 The stability problem is A phi = mu M phi with A = J = -dF/dU and M = B, which is singular
-(pressures, massless beam) and not symmetric (ALE coupling), see MODEL.md. For a target
+(pressures, massless beam) and not symmetric (ALE coupling), see docs/MODEL.md. For a target
 sigma the shift-invert operator
 
     T = (A - sigma M)^{-1} M,     T phi = nu phi,     mu = sigma + 1 / nu,

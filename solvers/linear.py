@@ -12,7 +12,7 @@ Backends
   symbolic analysis, so after the first one a factorisation is numerical only (measured
   on the medium channel Jacobian: 0.27 s instead of 1.0 s).
 - "superlu": scipy's SuperLU with COLAMD. Complex matrices use diag_pivot_thresh=0.1,
-  which DESIGN.md measured to take the complex factorisation from 22x to 1.4x the real cost.
+  which docs/DESIGN.md measured to take the complex factorisation from 22x to 1.4x the real cost.
 
 PARDISO pivots statically (perturbing tiny pivots to 1e-13 |A|) and recovers accuracy by
 iterative refinement; `solve` checks the relative residual of every solve and falls back
@@ -316,6 +316,20 @@ def release_unused_analyses():
     for k in dead:
         _PATTERNS.pop(k)
     return len(dead)
+
+
+def forget_analyses():
+    """Forget every kept PARDISO analysis (a live factorisation keeps its own); returns how
+    many. Benchmarks call it so that the next factorisation pays the symbolic analysis, as a
+    first one does."""
+    n = len(_PATTERNS)
+    _PATTERNS.clear()
+    return n
+
+
+def kept_analyses():
+    """How many PARDISO analyses are kept for reuse."""
+    return len(_PATTERNS)
 
 
 class PardisoFactorization(Factorization):

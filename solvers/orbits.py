@@ -243,7 +243,7 @@ def _drop_unpaired(mu):
     return np.array(keep, dtype=mu.dtype)
 
 
-def _arnoldi_start(n):
+def arnoldi_start(n):
     """A fixed start vector for ARPACK: without it ARPACK draws one from its own generator,
     whose state moves with every call, so two calls on the same monodromy differed (by 2.5e-11
     on a random 200 x 200 one) and a resumed orbit family could not repeat its multipliers."""
@@ -268,7 +268,7 @@ def floquet_multipliers(traj: Trajectory, k=6, dense_limit=60, radius=None, k_ma
     k = min(int(k), n - 2)
     while True:
         mu = spla.eigs(op, k=k, which="LM", return_eigenvectors=False, tol=1e-10,
-                       v0=_arnoldi_start(n))
+                       v0=arnoldi_start(n))
         mu = _drop_unpaired(mu[np.argsort(-np.abs(mu))])
         if radius is None or np.min(np.abs(mu)) < radius or k >= k_top:
             return mu
@@ -285,7 +285,7 @@ def floquet_vector(traj: Trajectory, target, k=6, dense_limit=60):
         mu, W = np.linalg.eig(M)
     else:
         op = spla.LinearOperator((n, n), matvec=lambda v: traj.tangent(np.real(v)), dtype=float)
-        mu, W = spla.eigs(op, k=min(k, n - 2), which="LM", tol=1e-10, v0=_arnoldi_start(n))
+        mu, W = spla.eigs(op, k=min(k, n - 2), which="LM", tol=1e-10, v0=arnoldi_start(n))
     i = int(np.argmin(np.abs(mu - target)))
     w = W[:, i]
     if abs(mu[i].imag) <= 1e-7 * max(1.0, abs(mu[i])):

@@ -3,7 +3,7 @@
 `oseen_beam_pencil` is a small model of the linearised Navier-Stokes-beam DAE: a MAC
 (staggered finite difference) Oseen problem in a box with a parabolic base flow, pressure
 pinned in one cell, and a massless beam along the top wall. Its mass matrix M is singular
-and not symmetric, like B in MODEL.md:
+and not symmetric, like B in docs/MODEL.md:
 - zero rows and columns for the pressures (incompressibility is algebraic),
 - zero rows for the beam (massless: its equation is algebraic),
 - nonzero beam columns in the fluid momentum rows (the ALE term -(d u0/dy) (y/H) dh/dt).

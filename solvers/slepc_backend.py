@@ -1,7 +1,7 @@
 """SLEPc backend of solvers.eigen: Krylov-Schur on (A, M) with spectral transformation
 `sinvert`, whose inner solve is our factorisation of A - sigma M.
 
-PETSc's own LU does not pivot and refuses saddle-point matrices (DESIGN.md), so the KSP is
+PETSc's own LU does not pivot and refuses saddle-point matrices (docs/DESIGN.md), so the KSP is
 `preonly` with a PC of type `python` that calls `ShiftInvert.solve`. The ST matrix mode is
 `shell`: SLEPc then never assembles A - sigma M itself (we already factorised it).
 Complex targets need PETSc built with complex scalars; we require that build always, so
@@ -28,7 +28,7 @@ def _require_complex_petsc():
         raise RuntimeError(
             f"PETSc was built with real scalars ({np.dtype(PETSc.ScalarType)}); the 'slepc' "
             "backend needs --with-scalar-type=complex (a cached real wheel may have been "
-            "reinstalled: rebuild with pip --no-cache-dir, see DESIGN.md)")
+            "reinstalled: rebuild with pip --no-cache-dir, see docs/DESIGN.md)")
 
 
 def petsc_matrix(A):

@@ -160,7 +160,7 @@ def test_hopf_rung_agrees_with_the_crossing_locator():
 def test_dynamic_family_first_rung_is_fines_traced_hopf_point():
     # the Hopf ladder's first rung (fine, 165 901 dofs) by Newton on the Hopf system from a
     # guess 0.5 below, against the point located on fine by a stability trace and the
-    # regula falsi of bifurc.crossings (README: Re 484.752930, omega 3.173373; the direct
+    # regula falsi of bifurc.crossings (docs/results.md: Re 484.752930, omega 3.173373; the direct
     # Newton of benchmarks/dynamic_resolution.py gave 484.752854, 3.173373); about 5 min
     from bifurc.accuracy import hopf_rung
     row, hopf = hopf_rung(1.0, 484.25, 3.17)

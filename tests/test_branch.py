@@ -97,7 +97,7 @@ def test_labels_and_summary(coarse_branch):
     kinds = [sp["kind"] for sp in s["special_points"]]
     assert kinds == ["fold", "fold"]
     assert {"re", "y_min", "y_max", "p_mid"} <= set(s["special_points"][0])
-    # REFERENCE.md: at fixed Re inside the tongue the driving work is lower > intermediate > upper
+    # docs/REFERENCE.md: at fixed Re inside the tongue the driving work is lower > intermediate > upper
     P = {lab: np.interp(202.1, *zip(*sorted((p["re"], p["P"]) for p in s["points"] if p["branch"] == lab)))
          for lab in ("upper", "intermediate", "lower")}
     assert P["lower"] > P["intermediate"] > P["upper"]
@@ -150,7 +150,7 @@ def test_cli_branch_json_and_plot(coarse_branch, tmp_path):
 
 @pytest.mark.slow
 def test_fine_folds_and_the_reference():
-    """REFERENCE.md: upper limit point Re = 202.316, lower 201.834.
+    """docs/REFERENCE.md: upper limit point Re = 202.316, lower 201.834.
 
     With the default parallel outlet our fine folds lie within 0.02 of them (the convergence
     study, benchmarks/fold_convergence.py, coarse * 1 ... 4, puts the converged values within

@@ -143,20 +143,20 @@ def test_a_trace_that_stops_short_is_a_failure():
     """Steps that fail down to ds_min end the trace before its stop value: RunFailed (exit 1)
     naming the last point, the stop value and the file (no resume hint: the same settings
     would fail at the same place)."""
-    from bifurc.commands import _check_finished
+    from bifurc.cli.branch import check_finished
     from bifurc.params import RunFailed
     b = Branch(params=[40.0, 41.25], step_sizes=[0.0, 1.0], newton_iterations=[3, 2],
                tangent_params=[1.0, 1.0], settings={"metadata": {"start_branch": "upper"},
                                                     "parameters": {"direction": 1}},
                stop_reason="step failed at ds_min = 1e-05: corrector at ds = 1e-05: Newton diverging")
     with pytest.raises(RunFailed) as failure:
-        _check_finished(b, "re", 44.0, "b.npz")
+        check_finished(b, "re", 44.0, "b.npz")
     assert str(failure.value) == (
         "continuation in re stopped at re = 41.25 (upper branch) before re = 44: step failed at "
         "ds_min = 1e-05: corrector at ds = 1e-05: Newton diverging; the 2 points computed are "
         "saved in b.npz (a smaller --ds may pass)")
     b.stop_reason = "reached p_max = 44.0"
-    _check_finished(b, "re", 44.0, "b.npz")               # a finished trace passes
+    check_finished(b, "re", 44.0, "b.npz")               # a finished trace passes
 
 
 def test_ctrl_c_names_the_file(tmp_path, monkeypatch, capsys):
@@ -196,11 +196,11 @@ def test_start_failure_says_nothing_was_saved(tmp_path, monkeypatch, capsys):
 
 
 def test_eigen_failure_keeps_the_steady_state(tmp_path, monkeypatch, capsys):
-    import bifurc.stability
+    import bifurc.cli.stability
 
     def fails(*args, **kwargs):
         raise RuntimeError("EPS did not converge: 2 of 6 eigenpairs (injected)")
-    monkeypatch.setattr(bifurc.stability, "spectrum", fails)
+    monkeypatch.setattr(bifurc.cli.stability, "spectrum", fails)
     out = tmp_path / "s.json"
     assert main(["stability", "--re", "30", "--json", str(out)]) == 1
     err = capsys.readouterr().err
@@ -297,7 +297,7 @@ def test_explicit_options_counts_only_what_was_typed():
     from argparse import Namespace
     from bifurc.cli import build_parser
     from bifurc.params import ParameterError
-    from bifurc.resume_check import explicit_options, refuse_contradictions
+    from bifurc.cli.resume import explicit_options, refuse_contradictions
     parser = build_parser()
     assert explicit_options(parser, ["branch", "--resume", "b.npz", "--c-lambda", "1600"]) == {"c_lambda"}
     assert explicit_options(parser, ["steady", "--re", "1", "--c-lam", "5"]) == {"re", "c_lambda"}

@@ -134,15 +134,19 @@ def fuzz_dir(tmp_path_factory):
     return folder
 
 
+def stub_every_channel(monkeypatch):
+    """StubChannel wherever a module of bifurc has bound the name Channel."""
+    import bifurc.cli  # noqa: F401  (every command module)
+    for name, module in list(sys.modules.items()):
+        if name.split(".")[0] == "bifurc" and hasattr(module, "Channel"):
+            monkeypatch.setattr(module, "Channel", StubChannel)
+
+
 @settings(deadline=None, max_examples=int(os.environ.get("BIFURC_FUZZ_EXAMPLES", 60)), database=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(args=argv())
 def test_no_traceback_whatever_the_arguments(args, fuzz_dir, monkeypatch, capsys):
-    import bifurc.branches
-    import bifurc.channel
-    import bifurc.commands
-    for module in (bifurc.channel, bifurc.commands, bifurc.branches):
-        monkeypatch.setattr(module, "Channel", StubChannel)
+    stub_every_channel(monkeypatch)
     monkeypatch.delenv("BIFURC_DEBUG", raising=False)
     cwd = os.getcwd()
     os.chdir(fuzz_dir)
@@ -164,9 +168,6 @@ def test_no_traceback_whatever_the_arguments(args, fuzz_dir, monkeypatch, capsys
 
 def test_the_stub_is_reached_by_a_valid_run(fuzz_dir, monkeypatch, capsys):
     """The fuzz's valid runs end at the stub, not at some other error (the stub works)."""
-    import bifurc.channel
-    import bifurc.commands
-    monkeypatch.setattr(bifurc.channel, "Channel", StubChannel)
-    monkeypatch.setattr(bifurc.commands, "Channel", StubChannel)
+    stub_every_channel(monkeypatch)
     assert main(["steady", "--re", "150"]) == 1
     assert "NoComputation: the fuzz builds no channel" in capsys.readouterr().err

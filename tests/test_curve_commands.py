@@ -8,7 +8,7 @@ import os
 import numpy as np
 import pytest
 
-import bifurc.curve_commands as curve_commands
+import bifurc.cli.curves as curve_commands
 from bifurc.branches import continuation_parameters
 from bifurc.channel import Channel
 from bifurc.cli import main
@@ -166,7 +166,7 @@ def test_curve_commands_need_their_arguments(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_neutral_curve_from_the_lower_branch_hopf(tmp_path):
-    """c_lambda = 100, lower branch: the Hopf point near Re 430 (omega about 0.9, REFERENCE.md)
+    """c_lambda = 100, lower branch: the Hopf point near Re 430 (omega about 0.9, docs/REFERENCE.md)
     continued over c_lambda 80 - 130; the same run killed after 3 curve points and resumed
     gives every curve point again."""
     path = tmp_path / "neutral.json"
@@ -221,7 +221,7 @@ def test_neutral_curve_from_the_lower_branch_hopf(tmp_path):
 
 
 def test_curve_commands_take_the_model_options(tmp_path, capsys):
-    """The wall options of bifurc.cli._model_args reach the curve commands (validated like
+    """The wall options of bifurc.cli.options.model_args reach the curve commands (validated like
     everywhere else); --c-lambda is the trace's for neutral and no option of foldcurve."""
     out = str(tmp_path / "w.json")
     assert main(["foldcurve", "--c-lambda-start", "1600", "--c-lambda-stop", "4000",
@@ -277,7 +277,7 @@ def test_progress_is_one_flushed_line_per_point(capsys):
 
 def test_resume_refuses_contradicting_options(tmp_path, capsys):
     """--resume with an option that contradicts the curves file is refused, naming both
-    (bifurc.resume_check), before anything runs."""
+    (bifurc.cli.resume), before anything runs."""
     path = tmp_path / "n.json"
     path.write_text(json.dumps({"command": "neutral", "finished": False, "arguments": {
         "c_lambda": 100.0, "re_start": 400.0, "re_stop": 500.0, "branch": "lower",
@@ -306,7 +306,6 @@ def test_a_new_budget_is_in_the_file_before_the_run(tmp_path, monkeypatch):
     """A run resumed with a new --max-steps that is killed before its end keeps the new budget
     in the curves file: the next resume must not go back to the old one (it would have
     extended a curve that the budget had ended)."""
-    import bifurc.curves as curves
     path = tmp_path / "f.json"
     path.write_text(json.dumps({"command": "foldcurve", "finished": False, "arguments": {
         "c_lambda_start": C_START, "c_lambda_stop": C_STOP, "re_start": 195.0, "re_stop": 215.0,
@@ -316,6 +315,6 @@ def test_a_new_budget_is_in_the_file_before_the_run(tmp_path, monkeypatch):
 
     def killed(*args, **kwargs):
         raise KeyboardInterrupt
-    monkeypatch.setattr(curves, "fold_curve_of_channel", killed)
+    monkeypatch.setattr(curve_commands, "fold_curve_of_channel", killed)
     assert main(["foldcurve", "--resume", str(path), "--max-steps", "7"]) == 130
     assert json.loads(path.read_text())["arguments"]["max_steps"] == 7

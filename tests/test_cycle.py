@@ -236,7 +236,7 @@ def test_hopf_start_takes_the_pair_of_its_band_nearest_omega(monkeypatch):
     scene on the resolved level started along a slow mode instead of the omega 3.17
     Hopf mode.  A pair far from omega is refused, naming --band."""
     from types import SimpleNamespace
-    from bifurc import branches, cycles, stability
+    from bifurc import cycles
     from bifurc.params import make_parameters
     n = 6
     model = SimpleNamespace(b_slice=slice(0, 4), n=n)
@@ -248,8 +248,8 @@ def test_hopf_start_takes_the_pair_of_its_band_nearest_omega(monkeypatch):
     def fake_spectrum(problem, u, re, band):
         asked.append(band)
         return SimpleNamespace(eigenvalues=mu, eigenvectors=vecs)
-    monkeypatch.setattr(branches, "steady_on_branch", lambda *a, **k: np.zeros(n))
-    monkeypatch.setattr(stability, "spectrum", fake_spectrum)
+    monkeypatch.setattr(cycles, "steady_on_branch", lambda *a, **k: np.zeros(n))
+    monkeypatch.setattr(cycles, "spectrum", fake_spectrum)
     par = make_parameters(re=485.0)
     _, _, lam = cycles.start_state(channel, par, "lower", "hopf", 1e-5, band=(4.0, 5), omega=3.174)
     assert lam == mu[2] and asked[-1] == (4.0, 5)

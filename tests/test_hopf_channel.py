@@ -1,4 +1,4 @@
-"""The Hopf points this model has: c_lambda = 100, lower (collapsed) branch (REFERENCE.md).
+"""The Hopf points this model has: c_lambda = 100, lower (collapsed) branch (docs/REFERENCE.md).
 
 Coarse regression pins (this code's own values, parallel outlet), from
 `bifurc branch --c-lambda 100 --re-start 400 --re-stop 500 --stability` on coarse: four
@@ -12,7 +12,7 @@ discs of the targets 0 and 1i and was missed until the band search covered the a
 (bifurc.stability.AXIS_STRIP).  The first and the fourth are found independently by the
 minimally augmented Hopf system of continuation/hopfcurve.py (bifurc neutral): Re 429.8326,
 omega 0.91445; Re 470.548844, omega 0.393729.  Here: short traces across both.
-(These coarse points are not converged in the mesh: medium has none of them; README.)
+(These coarse points are not converged in the mesh: medium has none of them; docs/results.md.)
 """
 import numpy as np
 import pytest
@@ -58,7 +58,7 @@ def test_first_hopf_point_of_the_lower_branch(across_first_hopf):
 
 
 def test_critical_eigenvector(coarse, across_first_hopf):
-    """J phi = i omega B phi at the located point (the pencil of MODEL.md)."""
+    """J phi = i omega B phi at the located point (the pencil of docs/MODEL.md)."""
     sp = [s for s in across_first_hopf.special_points if s.kind == "hopf"][0]
     par = make_parameters(re=sp.param, c_lambda=100.0)
     J, B = -coarse.model.jacobian(sp.state, None, par), coarse.model.mass(sp.state, par)
@@ -86,7 +86,7 @@ def test_the_hopf_point_between_two_targets_is_found(coarse, tmp_path):
 
 # The cycles' law Re - Re_0 = a A^2 of the coarse first Hopf point from the orbit solver
 # (`bifurc orbit --re 429.9 --c-lambda 100 --branch lower --from-hopf --steps N --amplitude
-# 0.05`: cycles at A = 0.05 and 0.025 of the N-step BDF2 period map; README, criticality
+# 0.05`: cycles at A = 0.05 and 0.025 of the N-step BDF2 period map; docs/results.md, criticality
 # study): a = -0.44, 6.64, 8.14, 8.328 at N = 20, 40, 80, 160.
 CYCLES_LAW_N160 = 8.328
 
@@ -130,10 +130,10 @@ def test_lyapunov_coefficient_along_the_neutral_curve(coarse, across_first_hopf)
 
 
 def test_stability_hopf_locates_the_nearest_hopf_point_and_its_normal_form(coarse, across_first_hopf):
-    """`bifurc stability --hopf` (commands.nearest_hopf): from the steady state at Re 431 the
+    """`bifurc stability --hopf` (bifurc.resolution.nearest_hopf): from the steady state at Re 431 the
     pair nearest the axis is continued by Newton on the Hopf system to the located point of
     the trace (FIRST_HOPF), with the same l1 as the trace's (-0.0857523)."""
-    from bifurc.commands import nearest_hopf
+    from bifurc.resolution import nearest_hopf
     from bifurc.problem import ChannelProblem
     from bifurc.stability import spectrum
     from channel.steady import solve_steady

@@ -1,6 +1,6 @@
 """Manufactured solutions through the production code path (channel/manufactured.py): the
 model's residual with spine map, ALE terms and reaction load, forced by S(t) computed from
-MODEL.md's equations, stepped by solvers/timestep.py (BDF2, with its at_time hook).
+docs/MODEL.md's equations, stepped by solvers/timestep.py (BDF2, with its at_time hook).
 
 Channel Lu = L = Ld = 1 on uniform refinements of the production mesh topology (spacing
 1/n); parameters Re 20, c_lambda 20, c_kappa 0.2, T 0.5, p_e 1 (moderate, so that every term

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from bifurc.cli import main
-from bifurc.orbit_commands import add_orbit_command, run_orbit
+from bifurc.cli.orbit import add_commands as add_orbit_command, run_orbit
 from bifurc.params import ParameterError
 from taylor import ratios, taylor_remainders
 
@@ -227,7 +227,7 @@ def test_orbit_row_of_a_steady_trajectory(steady_state):
     """The table row of a period map started at a steady state (states constant over the
     nonuniform start steps): closure, amplitude and energy excess are round-off, the period
     averages equal the steady rates, and the consistent balance of the averages closes as
-    the steady budget does (MODEL.md: P_r + F_vol + W_outlet = D to solver tolerance)."""
+    the steady budget does (docs/MODEL.md: P_r + F_vol + W_outlet = D to solver tolerance)."""
     from bifurc.orbits import ChannelOrbitProblem, describe_orbit
     from solvers.orbits import Trajectory
     st = steady_state("coarse", 100.0)          # cached: shared with tests/test_wall_effects.py
@@ -284,15 +284,15 @@ def test_special_point_rows():
     """The JSON row of a family's special point: multipliers as pairs, refined or not, and the
     test function of the crossing (|mu| - 1 of the real negative multiplier nearest -1 for a
     period doubling, of the complex one nearest the circle for Neimark-Sacker; none at a fold)."""
-    from bifurc.orbit_family_commands import _special_row
+    from bifurc.cli.orbit_family import special_row
     mu = np.array([1.0, -1.0 + 3e-9, 0.5 + 0.5j, 0.5 - 0.5j, 0.2])
-    pd = _special_row({"kind": "period_doubling", "p": 434.8, "T": 6.88, "between": (0, 1),
+    pd = special_row({"kind": "period_doubling", "p": 434.8, "T": 6.88, "between": (0, 1),
                        "orbit": object(), "multipliers": mu})
     assert pd["refined"] and pd["multipliers"][1] == [-1.0 + 3e-9, 0.0] and "orbit" not in pd
     assert pd["test_function"] == pytest.approx(-3e-9, abs=1e-15)
-    ns = _special_row({"kind": "neimark_sacker", "p": 1.0, "T": 1.0, "orbit": None, "multipliers": mu})
+    ns = special_row({"kind": "neimark_sacker", "p": 1.0, "T": 1.0, "orbit": None, "multipliers": mu})
     assert not ns["refined"] and ns["test_function"] == pytest.approx(np.sqrt(0.5) - 1)
-    fold = _special_row({"kind": "fold", "p": 1.0, "T": 1.0, "orbit": None})
+    fold = special_row({"kind": "fold", "p": 1.0, "T": 1.0, "orbit": None})
     assert fold["test_function"] is None and fold["multipliers"] == []
 
 
@@ -321,7 +321,7 @@ def test_hopf_start_keeps_its_first_orbit_when_the_second_fails(tmp_path, monkey
     assert code == 1 and len(calls) == 2
     assert "BDF2 steps a period it grows at" in captured.out
     # the start is at the 40-step map's Hopf point, located from the eigenvalues by secant from
-    # 429.9: the cycles' two-amplitude law puts it at 430.273 (README, agreement test above)
+    # 429.9: the cycles' two-amplitude law puts it at 430.273 (docs/results.md, agreement test above)
     assert "the 40-step map's Hopf point: Re = 430.27" in captured.out
     assert "Hopf start (1 of 2 orbits converged)" in captured.err and "forced failure" in captured.err
     assert f"the 1 orbit converged so far is saved in {out}" in captured.err

@@ -249,7 +249,7 @@ def orbit_run_files(tmp_path, steps=40):
     from types import SimpleNamespace
     from bifurc.cli import build_parser
     from bifurc.cycles import WALL_SAMPLES
-    from bifurc.orbit_family_commands import orbit_record
+    from bifurc.cli.orbit_family import orbit_record
     from bifurc.orbits import TRACE_KEYS, family_checkpoint_path, save_orbits
     args = build_parser().parse_args(["orbit", "--re", "429.9", "--c-lambda", "100", "--from-hopf",
                                       "--steps", str(steps), "--continue-to", "430.6", "--ds", "0.2"])

@@ -1,4 +1,4 @@
-"""The outlet option (MODEL.md): "parallel" (default, (-p I + (1/Re) grad u) n = 0) and
+"""The outlet option (docs/MODEL.md): "parallel" (default, (-p I + (1/Re) grad u) n = 0) and
 "traction-free" (sigma n = 0).
 
 Exact facts checked here:

@@ -3,7 +3,7 @@ outlet is checked in tests/test_outlet.py: Poiseuille flow solves it exactly.)
 
 Exact Poiseuille flow u = (6y(1-y), 0), p = 12 (L + Ld - x)/Re lies in the Taylor-Hood
 space, so the discrete equations must hold for it to round-off.  One caveat, from the
-"traction-free" outlet condition of MODEL.md: the symmetric-stress natural condition asks
+"traction-free" outlet condition of docs/MODEL.md: the symmetric-stress natural condition asks
 for zero shear stress, and Poiseuille flow has shear stress 6 (1 - 2y)/Re there.  So the
 exact statement is: the discrete residual at the Poiseuille state vanishes to round-off in
 every row except the outlet rows, where it equals (exactly) the discrete Poiseuille shear

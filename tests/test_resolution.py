@@ -2,7 +2,7 @@
 for dynamics, and --check-resolution (a Hopf point or eigenvalues relocated on the next rung).
 
 The independent facts these are checked against: the coarse c_lambda = 100 Hopf points are
-under-resolution modes that finer meshes do not have (README: bifurc accuracy finds the mode
+under-resolution modes that finer meshes do not have (docs/results.md: bifurc accuracy finds the mode
 lost on coarse*1.5, and medium and fine have none near omega 0.91), and the c_lambda = 1600
 wall mode agrees between coarse and fine to 1e-4 (benchmarks/dynamics_sensitivity_*.json:
 fine -0.10254 + 1.16245i at Re 199, upper branch)."""
@@ -43,7 +43,7 @@ def test_the_next_rung_scales_every_count():
 
 
 def test_a_coarse_hopf_point_is_lost_on_the_next_rung():
-    """The first coarse c_lambda = 100 Hopf point (Re 429.832601, omega 0.914448: README):
+    """The first coarse c_lambda = 100 Hopf point (Re 429.832601, omega 0.914448: docs/results.md):
     on coarse*1.25 no eigenvalue is near 0.914i at that Re, so the check reports the mode
     lost, as the accuracy ladder found on coarse*1.5."""
     ch = Channel("coarse")

@@ -1,4 +1,4 @@
-"""Scenes (bifurc.scenes, bifurc.stages): parsing and its errors, the plan, the store (a
+"""Scenes (bifurc.scenes: schema, graph, stages, run): parsing and its errors, the plan, the store (a
 second run reuses every stage with identical results, a changed parameter reruns only what
 depends on it, a failed run keeps its completed stages), and the shipped scenes."""
 import json
@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from bifurc import stages
+from bifurc.scenes import stages
 from bifurc.cli import main
 from bifurc.params import RunFailed, RunInterrupted
 from bifurc.scenes import SceneError, code_version, load_scene, parse_scene, plan, run_scene
@@ -128,7 +128,7 @@ def test_the_key_holds_the_lu_backend_and_the_package_versions_not_the_threads(t
     SuperLU or another scikit-fem (another dof numbering of the stored states) was taken
     for the current one.  Both are in the key now; the thread count is not (a run is
     bitwise repeatable per count, and counts agree to the tolerances, bifurc.scenes)."""
-    import bifurc.scenes as scenes
+    import bifurc.scenes.graph as scenes
     from importlib.metadata import version
     env = scenes.environment()
     assert env["versions"]["scikit-fem"] == version("scikit-fem") and env["lu"] in ("pardiso", "superlu")
@@ -167,8 +167,8 @@ def test_code_version_hashes_the_sources(tmp_path):
         (tmp_path / pkg / "a.py").write_text("x = 1\n")
     v1 = code_version(tmp_path)
     (tmp_path / "continuation" / "a.py").write_text("x = 2\n")
-    from bifurc import scenes
-    scenes._CODE_VERSION.clear()
+    from bifurc.scenes import graph
+    graph._CODE_VERSION.clear()
     assert code_version(tmp_path) != v1
     assert len(code_version()) == 16
 
@@ -258,7 +258,7 @@ def test_effect_switches_reach_the_channel(tmp_path):
     """convection = false (Stokes flow) and beam = "rigid" are passed to Channel only when they
     differ from the defaults.  Rigid Stokes channel, Poiseuille at unit flux: pressure
     gradient -12/Re, so P = D = 480/Re and p_mid = 12 (Ld + L/2)/Re = 1.95 at Re = 200
-    (REFERENCE.md, sanity checks)."""
+    (docs/REFERENCE.md, sanity checks)."""
     rigid = _scene(scene={"results": ["steady"]}, steady={"re": [200.0]},
                    model={"convection": False, "beam": "rigid"})
     try:
@@ -347,7 +347,7 @@ def test_shipped_scene_runs_on_coarse_and_then_reuses(path, tmp_path):
     assert all(r["action"] == "ran" for r in run1.records)
     run2 = run_scene(scene, tmp_path, log=_quiet)
     assert all(r["action"] == "reused" for r in run2.records) and run2.results == run1.results
-    if scene.name == "c1600_diagram":            # REFERENCE.md: our converged folds 202.323 / 201.854
+    if scene.name == "c1600_diagram":            # docs/REFERENCE.md: our converged folds 202.323 / 201.854
         folds = sorted(f["re"] for f in run1.results["folds"]["folds"])
         assert folds == [pytest.approx(201.854, abs=0.01), pytest.approx(202.323, abs=0.01)]
     if scene.name == "c100_hopf_cycle":          # the coarse Hopf point (a coarse-mesh property)
@@ -379,7 +379,7 @@ def test_a_killed_process_keeps_its_stages_and_resumes_the_branch(first_run, tmp
     import time
     path, store = tmp_path / "tiny.toml", tmp_path / "store"
     path.write_text(TINY_TOML)
-    proc = subprocess.Popen([sys.executable, "-m", "bifurc.cli", "run", str(path), "--store", str(store),
+    proc = subprocess.Popen([sys.executable, "-m", "bifurc", "run", str(path), "--store", str(store),
                              "--out", str(tmp_path / "out")], stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL, cwd=Path(__file__).parent.parent,
                             env={**os.environ, "PYTHONPATH": str(Path(__file__).parent.parent)})
@@ -400,7 +400,7 @@ def test_a_killed_process_keeps_its_stages_and_resumes_the_branch(first_run, tmp
 @pytest.mark.slow
 def test_paper_writes_figures_tables_and_report(tmp_path, capsys):
     """`bifurc paper` on coarse: both diagrams, their tables and the report with the folds
-    beside the published and our converged values (REFERENCE.md: 202.323 / 201.854)."""
+    beside the published and our converged values (docs/REFERENCE.md: 202.323 / 201.854)."""
     out = tmp_path / "paper"
     assert main(["paper", "--mesh", "coarse", "--plane", "--store", str(tmp_path / "store"), "--out", str(out)]) == 0
     report = (out / "report.md").read_text()
@@ -412,7 +412,7 @@ def test_paper_writes_figures_tables_and_report(tmp_path, capsys):
 
 def test_the_reports_plane_section_names_meshes_cusp_curves_and_codim2_points():
     from types import SimpleNamespace
-    from bifurc.paper import plane_lines
+    from bifurc.scenes.paper import plane_lines
     scene = load_scene(SCENES / "overview.toml")
     results = {"foldcurve": {"special_points": [{"kind": "cusp", "re": 201.5255, "c_lambda": 3222.57}]},
                "neutral": {"hopf": [{"re": 484.2237, "omega": 3.1738, "c_lambda": 100.0}],
@@ -423,7 +423,7 @@ def test_the_reports_plane_section_names_meshes_cusp_curves_and_codim2_points():
                            "resolution": {"note": None}}}
     text = "\n".join(plane_lines(SimpleNamespace(scene=scene, results=results)))
     assert "Fold curves on coarse, neutral curves on dynamic." in text
-    assert "Cusp (ours): c_lambda 3222.57, Re 201.5255; converged (REFERENCE.md): c_lambda 3221.97" in text
+    assert "Cusp (ours): c_lambda 3222.57, Re 201.5255; converged (docs/REFERENCE.md): c_lambda 3221.97" in text
     assert "c_lambda 100, Re 484.2237 (omega 3.1738)" in text
     assert "| 0 | 3 | 100 - 300 | 483.0000 - 490.0000 | 483.0000 (120) | p_max |" in text
     assert "double_hopf (Re 486.1000, c_lambda 150.0000)" in text and "fold (" not in text

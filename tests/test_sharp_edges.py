@@ -38,12 +38,11 @@ TINY_SCENE = ('[scene]\nname = "tiny"\nresults = ["steady", "branch"]\n'
 
 
 def test_a_branch_stage_moves_an_unreadable_file_aside_and_keeps_a_readable_one(tmp_path, monkeypatch):
-    """bifurc/stages.py used to delete the branch checkpoint on any ValueError of the resume.
+    """bifurc/stages.py (now bifurc/scenes/stages.py) used to delete the branch checkpoint on any ValueError of the resume.
     Now a file that cannot be read at all is moved aside (branch.npz.bad) and the branch
     traced again; a readable file whose resume fails stays where it is, and the error is the
     run's."""
-    from bifurc import branches
-    from bifurc.scenes import parse_scene, plan, run_scene
+    from bifurc.scenes import parse_scene, plan, run_scene, stages
     import tomllib
     scene = parse_scene(tomllib.loads(TINY_SCENE))
     store = tmp_path / "store"
@@ -62,13 +61,13 @@ def test_a_branch_stage_moves_an_unreadable_file_aside_and_keeps_a_readable_one(
     folder.mkdir(parents=True)
     for name in ("branch.npz", "branch.npz.states"):
         shutil.copy(tmp_path / name, folder / name)
-    real_trace = branches.trace_branch
+    real_trace = stages.trace_branch
 
     def failing(*args, resume=None, **kw):
         if resume is not None:
             raise ValueError("a resume that fails for another reason")
         return real_trace(*args, **kw)
-    monkeypatch.setattr(branches, "trace_branch", failing)
+    monkeypatch.setattr(stages, "trace_branch", failing)
     with pytest.raises(ValueError, match="another reason"):
         run_scene(scene, store, log=lambda _: None)
     assert (folder / "branch.npz").exists() and not (folder / "branch.npz.bad").exists()
@@ -211,12 +210,12 @@ def test_a_trace_with_its_default_step_finds_the_close_fold_pair_near_the_cusp(c
 
 def test_orbit_steps_below_the_criticality_study_are_warned(capsys):
     """`orbit --steps N` accepted N = 10 in silence, while N = 20 already gives the wrong
-    criticality sign (README, "Criticality needs N >= 40").  Below 40 a warning line now
+    criticality sign (docs/results.md, "Criticality study").  Below 40 a warning line now
     says so (before any computation: the bad --mesh stops the run after it), and the JSON
     records the level (criticality.reliable_from_steps, checked on a real run in
     test_orbits_channel.py)."""
     from bifurc.cli import main
-    from bifurc.orbit_commands import CRITICALITY_STEPS, criticality_record
+    from bifurc.cli.orbit import CRITICALITY_STEPS, criticality_record
     assert main(["orbit", "--re", "430", "--c-lambda", "100", "--steps", "20", "--mesh", "huge"]) == 2
     err = capsys.readouterr().err
     assert "warning: --steps 20 is below 40" in err and "mesh must be one of" in err

@@ -1,4 +1,4 @@
-"""Optional wall effects (MODEL.md): wall inertia m and wall damping c_d.
+"""Optional wall effects (docs/MODEL.md): wall inertia m and wall damping c_d.
 
 Taylor tests of the new terms (dR/dU, dR/dUdot, dR/dm, dR/dc_d) on a model with the
 wall-velocity unknowns, the energy budget with m > 0 and c_d > 0 over a short BDF2 run, and
@@ -189,19 +189,19 @@ def test_energy_budget_closes_with_wall_mass_and_damping(inertial, steady_state)
 
 def test_cli_options_reach_the_parameters():
     from bifurc.cli import build_parser
-    from bifurc.commands import _params_from
+    from bifurc.cli.options import params_from
     args = build_parser().parse_args(["stability", "--re", "199", "--wall-mass", "0.1",
                                       "--wall-damping", "0.5"])
-    par = _params_from(args)
+    par = params_from(args)
     assert (par.wall_mass, par.wall_damping) == (0.1, 0.5)
-    assert _params_from(build_parser().parse_args(["steady", "--re", "199"])).wall_mass == 0.0
+    assert params_from(build_parser().parse_args(["steady", "--re", "199"])).wall_mass == 0.0
     with pytest.raises(ParameterError, match="wall_mass must be >= 0"):
-        _params_from(build_parser().parse_args(["steady", "--re", "199", "--wall-mass", "-1"]))
+        params_from(build_parser().parse_args(["steady", "--re", "199", "--wall-mass", "-1"]))
 
 
 @pytest.mark.slow
 def test_wall_mass_moves_the_wall_mode_as_the_quadratic_eigenproblem(inertial):
-    """Independent answer (REFERENCE.md, "Wall inertia is not the missing ingredient"): the
+    """Independent answer (docs/REFERENCE.md, "Wall inertia is not the missing ingredient"): the
     quadratic eigenproblem with a Hermite wall-mass matrix, coarse, c_lambda 1600, Re 199,
     upper branch, traction-free outlet: m = 1: -0.072 +- 0.968i, m = 10: +0.0005 +- 0.846i.
     Here the first-order form (wall velocities) through the production B."""

@@ -1,4 +1,4 @@
-"""The terms of MODEL.md's equations, one module each ("effects").
+"""The terms of docs/MODEL.md's equations, one module each ("effects").
 
 A model (channel/model.py) is a list of effects on one layout (channel/layout.py).  Each
 effect adds to the residual R(U, Udot; par), to the Jacobian dR/dU, to the mass matrix

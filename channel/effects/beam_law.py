@@ -1,5 +1,5 @@
 """The beam's internal virtual work: T f_T + c_lambda f_lambda + c_kappa f_kappa per element
-(channel/beam.py; the "new" or "old" constitutive law of MODEL.md by par.law)."""
+(channel/beam.py; the "new" or "old" constitutive law of docs/MODEL.md by par.law)."""
 from .. import beam as bm
 from ..parameters import LAWS
 from . import Effect, add

@@ -1,4 +1,4 @@
-"""The outlet condition (MODEL.md).  The symmetric-stress form's natural condition is
+"""The outlet condition (docs/MODEL.md).  The symmetric-stress form's natural condition is
 sigma n = 0 ("traction-free": nothing to add).  The "parallel" outlet adds
 -(1/Re) int ((grad u)^T n) . v ds at x = L + Ld, which turns it into
 (-p I + (1/Re) grad u) n = 0, the natural condition of the Laplacian form, satisfied by

@@ -1,4 +1,4 @@
-"""External viscous wall damping c_d (MODEL.md "Optional wall effects"): the load
+"""External viscous wall damping c_d (docs/MODEL.md "Optional wall effects"): the load
 -c_d dx_b/dt, i.e. + c_d M_b dq/dt in the beam rows (B: c_d M_b on the q columns).
 Nothing is assembled at c_d = 0 (the default)."""
 import numpy as np

@@ -1,4 +1,4 @@
-"""Wall inertia m (beam mass per unit reference length, MODEL.md "Optional wall effects"):
+"""Wall inertia m (beam mass per unit reference length, docs/MODEL.md "Optional wall effects"):
 m M_b d^2q/dt^2 in the beam rows, M_b = int N^T N dl the consistent Hermite mass matrix.
 
 A first-order form needs the wall velocities v (one per free beam dof) as unknowns, appended

@@ -25,75 +25,23 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from .params import RunFailed, make_parameters
+from continuation import Branch
 
-BRANCH_USERS = ("branch", "folds", "stability", "hopf", "energy")
-INDEPENDENT = ("steady", "foldcurve", "neutral", "cycle", "orbit")
-# figure -> the stage it draws
+from ..branches import BranchRows, branch_summary, state_at, trace_branch
+from ..channel import Channel, steady_summary
+from ..curves import curve_points, fold_curve_of_channel, hopf_rows, neutral_curves
+from ..cycles import ChannelDAE, run_cycle
+from ..orbits import (ChannelOrbitProblem, channel_cycle_from_hopf, channel_orbit, describe_orbit,
+                      hopf_point_from_spectrum, map_hopf_state, orbit_cost, save_orbits,
+                      steady_near)
+from ..params import RunFailed, make_parameters
+from ..problem import ChannelProblem
+from ..reach import steady_at
+from ..resolution import (check_curve_points, check_hopf, check_leading_hopf, format_hopf_check,
+                          resolution_note)
+from ..stability import spectrum
+
 WALL_OMEGA = 0.5       # complex pairs above this frequency are wall modes
-FIGURE_SOURCES = {"walls": "steady", "diagram": "branch", "stability": "stability", "plane": None,
-                  "cycle": "cycle", "orbit": "orbit"}
-
-
-def needed_tables(scene):
-    """(result, option table) pairs whose required keys must be given."""
-    r = scene.results
-    pairs = [(x, x) for x in r if x in ("steady", "energy", "foldcurve", "neutral", "cycle", "orbit")]
-    users = [x for x in r if x in BRANCH_USERS]
-    if users:
-        pairs.append((users[0], "branch"))
-    return pairs
-
-
-def _wants_branch(scene):
-    return any(x in scene.results for x in BRANCH_USERS)
-
-
-def figure_inputs(scene):
-    """The figures the scene's results give: walls, diagram, stability, plane, cycle, orbit
-    (restricted to [figures] draw when given)."""
-    r, have = scene.results, []
-    if "steady" in r:
-        have.append("walls")
-    if _wants_branch(scene):
-        have.append("diagram")
-    if "stability" in r:
-        have.append("stability")
-    if "foldcurve" in r or "neutral" in r:
-        have.append("plane")
-    have += [x for x in ("cycle", "orbit") if x in r]
-    draw = scene.tables["figures"]["draw"]
-    return [f for f in have if not draw or f in draw]
-
-
-def stage_graph(scene):
-    """PlannedStage list in dependency order (keys are filled in by bifurc.scenes.plan)."""
-    from .scenes import PlannedStage
-    t = scene.tables
-    common = {"mesh": scene.mesh, "parameters": t["parameters"], "model": t["model"]}
-    stages = []
-    if "steady" in scene.results:
-        stages.append(PlannedStage("steady", {**common, **t["steady"]}, []))
-    if _wants_branch(scene):
-        stability = t["stability"] if ("stability" in scene.results or "hopf" in scene.results) else None
-        stages.append(PlannedStage("branch", {**common, **t["branch"], "stability": stability}, []))
-        check = {"check_resolution": True} if t["resolution"]["check"] else {}
-        for name in ("folds", "stability", "hopf"):
-            if name in scene.results:
-                stages.append(PlannedStage(name, check if name == "hopf" else {}, ["branch"]))
-        if "energy" in scene.results:        # with the spectrum of each state when stability is asked
-            stages.append(PlannedStage("energy", {**common, **t["energy"], "stability": stability}, ["branch"]))
-    for name in ("foldcurve", "neutral", "cycle", "orbit"):
-        if name in scene.results:
-            check = {"check_resolution": True} if name in ("neutral", "orbit") and t["resolution"]["check"] else {}
-            stages.append(PlannedStage(name, {**common, **t[name], **check}, []))
-    if "figures" in scene.results:
-        figs = figure_inputs(scene)
-        ups = [s.name for s in stages if s.name in ("steady", "branch", "stability", "foldcurve",
-                                                    "neutral", "cycle", "orbit")]
-        need = {FIGURE_SOURCES[f] for f in figs if FIGURE_SOURCES[f]} | ({"foldcurve", "neutral"} if "plane" in figs else set())
-        stages.append(PlannedStage("figures", {"draw": figs}, [u for u in ups if u in need]))
-    return stages
 
 
 class StageContext:
@@ -115,7 +63,6 @@ class StageContext:
         convection and beam are passed only when they differ from the defaults (True, "elastic")."""
         level = level or self.scene.mesh
         if level not in self._channels:
-            from .channel import Channel
             m = self.scene.tables["model"]
             kw = {"wall_inertia": m["wall_mass"] > 0}
             if not m["convection"]:
@@ -127,12 +74,10 @@ class StageContext:
 
 
 def _branch_file(upstream):
-    from continuation import Branch
     return Branch.load(os.path.join(upstream["branch"][1], "branch.npz"))
 
 
 def compute_steady(ctx, st, up):
-    from .commands import steady_summary
     ch, label = ctx.channel(), st.inputs["branch"] or None
     rows, states, guess = [], [], None
     for re in st.inputs["re"]:
@@ -149,7 +94,6 @@ def compute_steady(ctx, st, up):
 def _unreadable(path, log):
     """True (and the file moved aside to PATH.bad) when the branch file at `path` cannot be
     loaded at all (cut short by a kill during the write): that alone proves it invalid."""
-    from continuation import Branch
     try:
         Branch.load(str(path))
         return False
@@ -161,14 +105,12 @@ def _unreadable(path, log):
 
 
 def compute_branch(ctx, st, up):
-    from .branches import branch_summary, trace_branch
-    from .commands import _BranchRows
     i, ch = st.inputs, ctx.channel()
     path = st.folder / "branch.npz"
     stability = None if i["stability"] is None else {
         "nev": i["stability"]["nev"], "band": (float(i["stability"]["band"][0]), int(i["stability"]["band"][1])),
         "backend": i["stability"]["backend"]}
-    rows, branch = _BranchRows(), None
+    rows, branch = BranchRows(), None
     if path.exists():                        # an unfinished stage of a killed run: resume it
         if not _unreadable(path, ctx.log):
             # a readable file is resumed, and an error while resuming is the run's error: the
@@ -203,7 +145,7 @@ def compute_stability(ctx, st, up):
         rows.append({"re": q["re"], "branch": q["branch"], "unstable_count": q.get("unstable_count"),
                      "leading": lead[0] if lead else None,
                      "leading_pair": max(pairs, key=lambda z: z[0]) if pairs else None,
-                     # the wall mode (omega about 1-1.6, REFERENCE.md), not the slow mode (0.14)
+                     # the wall mode (omega about 1-1.6, docs/REFERENCE.md), not the slow mode (0.14)
                      "wall_pair": max(wall, key=lambda z: z[0]) if (wall := [z for z in pairs if z[1] > WALL_OMEGA]) else None})
     verdict = {}
     for name in ("upper", "intermediate", "lower"):
@@ -220,7 +162,6 @@ def compute_stability(ctx, st, up):
 
 def _note(ctx, what, level=None):
     """The mesh level's resolution note (bifurc.resolution), logged once per stage."""
-    from .resolution import resolution_note
     level = level or ctx.scene.mesh
     text = resolution_note(level, what)
     if text:
@@ -234,7 +175,6 @@ def compute_hopf(ctx, st, up):
     hopf = [{k: sp.get(k) for k in keys} for sp in b["special_points"] if sp["kind"] == "hopf"]
     resolution = _note(ctx, "Hopf points")
     if st.inputs.get("check_resolution"):
-        from .resolution import check_hopf, format_hopf_check
         rows = []
         for sp in _branch_file(up).special_points:
             if sp.kind == "hopf" and sp.state is not None:
@@ -247,7 +187,6 @@ def compute_hopf(ctx, st, up):
 
 
 def compute_energy(ctx, st, up):
-    from .branches import state_at
     ch, branch = ctx.channel(), _branch_file(up)
     rows = []
     for re, label in st.inputs["points"]:
@@ -265,8 +204,6 @@ def compute_energy(ctx, st, up):
 
 def _spectrum_row(ch, par, U, options):
     """Unstable count, leading eigenvalue and wall mode (Re mu, Im mu) of the state U."""
-    from .problem import ChannelProblem
-    from .stability import spectrum
     sp = spectrum(ChannelProblem(ch, par), U, par.re, nev=options["nev"], backend=options["backend"],
                   band=(float(options["band"][0]), int(options["band"][1])))
     mu = sp.eigenvalues
@@ -277,14 +214,12 @@ def _spectrum_row(ch, par, U, options):
 
 
 def _curve_summary(result, kind, extra):
-    from .curves import curve_points
     return {"curves": [curve_points(b, kind) for b in result["curves"]],
             "special_points": result["special_points"],
             "cost": {k: result[k] for k in ("accepted_points", "lu", "lu_per_point", "seconds")}, **extra}
 
 
 def compute_foldcurve(ctx, st, up):
-    from .curves import fold_curve_of_channel
     i = st.inputs
     c0 = i["c_lambda_start"] or ctx.scene.tables["parameters"]["c_lambda"]
     r = fold_curve_of_channel(ctx.channel(i["mesh"]), ctx.par(i["re_start"], c_lambda=c0), c0, i["c_lambda_stop"],
@@ -296,7 +231,6 @@ def compute_foldcurve(ctx, st, up):
 
 
 def compute_neutral(ctx, st, up):
-    from .curves import neutral_curves
     i = st.inputs
     c0 = i["c_lambda"] or ctx.scene.tables["parameters"]["c_lambda"]
     ch = ctx.channel(i["mesh"])
@@ -308,9 +242,7 @@ def compute_neutral(ctx, st, up):
                        zero_hopf={"nev": 4, "backend": i["backend"]} if i["zero_hopf"] else None)
     resolution = _note(ctx, "neutral curves", i["mesh"])
     if i.get("check_resolution"):
-        from .resolution import check_curve_points
         resolution["check"] = check_curve_points(ch, ctx.par(i["re_start"], c_lambda=c0), r["curves"])
-    from .curves import hopf_rows
     return _curve_summary(r, "hopf", {"hopf": hopf_rows(r, c0),
                                       "resolution": resolution})
 
@@ -323,7 +255,6 @@ def _curve_progress(ctx, kind):
 
 
 def compute_cycle(ctx, st, up):
-    from .cycles import run_cycle
     i, path = st.inputs, st.folder / "cycle.npz"
     resume = str(path) if path.exists() and os.path.exists(f"{path}.meta.json") else None
     summary, _ = run_cycle(ctx.channel(i["mesh"]), ctx.par(i["re"]), branch=i["branch"], start=i["start"], dt=i["dt"],
@@ -336,12 +267,6 @@ def compute_cycle(ctx, st, up):
 
 
 def compute_orbit(ctx, st, up):
-    from .cycles import ChannelDAE
-    from .orbits import (ChannelOrbitProblem, channel_cycle_from_hopf, channel_orbit, describe_orbit,
-                         hopf_point_from_spectrum, map_hopf_state, orbit_cost, save_orbits, steady_near)
-    from .problem import ChannelProblem
-    from .reach import steady_at
-    from .stability import spectrum
     i = st.inputs
     ch = ctx.channel(i["mesh"])
     par = ctx.par(i["re"])
@@ -371,14 +296,12 @@ def compute_orbit(ctx, st, up):
                 [ChannelDAE(ch, parp).wall(steady)], meta)
     resolution = _note(ctx, "orbits and their Hopf points", i["mesh"])
     if i.get("check_resolution"):
-        from .resolution import check_leading_hopf
         resolution["check"] = check_leading_hopf(ch, par, U, lam.imag, ctx.log)
     return {**meta, "files": ["orbit.npz"], "resolution": resolution}
 
 
 def compute_figures(ctx, st, up):
-    from . import plotting
-    from continuation import Branch
+    from .. import plotting
     made = []
     folder = st.folder
     for fig in st.inputs["draw"]:
@@ -447,3 +370,4 @@ COMPUTE = {"steady": compute_steady, "branch": compute_branch, "folds": compute_
 
 def compute(name, ctx, st, up):
     return COMPUTE[name](ctx, st, up)
+

@@ -7,7 +7,7 @@
                    [--zero-hopf [--zero-hopf-nev K]] [MODEL OPTIONS] [--out F.json] [--json F]
     bifurc foldcurve --resume F.json      (or bifurc neutral --resume F.json)
 
-MODEL OPTIONS are those of every command (bifurc.cli._model_args): --p-e, --law, --outlet,
+MODEL OPTIONS are those of every command (bifurc.cli.options.model_args): --p-e, --law, --outlet,
 --wall-mass, --wall-damping, --mesh.
 
 The curves file F.json (default foldcurve.json / neutral.json) records the command's
@@ -17,7 +17,7 @@ and each curve are checkpointed after every point in F_trace.npz, F_0.npz, F_1.n
 run continues with --resume F.json. One progress line per curve point on stdout (point,
 Newton iterations, LUs, seconds), flushed also when stdout is a file or a pipe.
 
-add_curve_commands(sub) registers both on the subparsers object of bifurc.cli.
+add_commands(sub) registers both on the subparsers object of bifurc.cli.
 JSON: {"curves": [{kind, points: [{re, c_lambda, ...}], stop_reason, statistics}],
 "special_points": [{kind, name, c_lambda, re, curve, converged}], "folds"/"hopf", "cost"};
 neutral's double-Hopf points (kind "double_hopf") also carry curves [i, j], omega, omega2,
@@ -26,24 +26,30 @@ newton_iterations, residual and crossing_estimate (bifurc.curves.double_hopf_row
 from __future__ import annotations
 
 import json
-import os
 import sys
 
-from .params import ParameterError, check_level, check_re, make_parameters
-from .storage import write_json
+import argparse
 
-__all__ = ["add_curve_commands", "run_foldcurve", "run_neutral"]
+from continuation.branch import goes_on
+
+from ..channel import Channel
+from ..curves import checkpoint_paths, curve_points, fold_curve_of_channel, hopf_rows, neutral_curves
+from ..params import ParameterError, check_level, check_re, make_parameters
+from ..resolution import check_curve_points
+from ..storage import write_json
+from .options import model_args, parse_band, resolution_record
+from .resume import refuse_contradictions
+
+__all__ = ["add_commands", "run_foldcurve", "run_neutral"]
 
 
 def _model_options(p, trace_c_lambda):
-    """The model options every command takes (bifurc.cli._model_args: p_e, law, outlet, wall
+    """The model options every command takes (bifurc.cli.options.model_args: p_e, law, outlet, wall
     mass and damping, mesh, json), then the curves file options. trace_c_lambda: --c-lambda
     is the c_lambda of the Re trace (neutral; required, so no default) or not an option of
     the command (foldcurve, which has --c-lambda-start/--c-lambda-stop)."""
-    from .cli import _model_args
-    _model_args(p, re_required=False)
+    model_args(p, re_required=False)
     p.set_defaults(c_lambda=None)
-    import argparse
     for action in p._actions:
         if action.dest == "c_lambda":
             action.help = "c_lambda of the Re trace (> 0)" if trace_c_lambda else argparse.SUPPRESS
@@ -52,7 +58,7 @@ def _model_options(p, trace_c_lambda):
     p.add_argument("--resume", metavar="FILE", help="continue the run of the curves file FILE")
 
 
-def add_curve_commands(sub):
+def add_commands(sub):
     """Register foldcurve and neutral on argparse subparsers (bifurc.cli build_parser)."""
     p = sub.add_parser("foldcurve", help="limit-point curves in (Re, c_lambda) and their cusp")
     p.add_argument("--c-lambda-start", type=float, help="c_lambda of the Re trace (> 0)")
@@ -113,7 +119,6 @@ def _max_steps(args):
 
 
 def _channel(args, par):
-    from .channel import Channel
     return Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
 
 
@@ -139,16 +144,14 @@ def _start_run(args, command, required):
             raise ParameterError(f"--resume: cannot read the curves file {args.resume}: {exc}") from None
         if record.get("command") != command:
             raise ParameterError(f"--resume: {args.resume} is not a `{command}` curves file")
-        # an option typed with --resume must agree with the file (bifurc.resume_check)
-        from .commands import _band
-        from .resume_check import refuse_contradictions
+        # an option typed with --resume must agree with the file (bifurc.cli.resume)
         # --check-resolution adds a report and changes no curve: it may be asked for on a
         # resumed (or finished) run, e.g. after the curves are done
         # --max-steps is a budget, not a property of the curves: a resumed run may end a
         # crawling curve where it is (a budget at or below its points) or extend a finished one
         refuse_contradictions(args, record["arguments"],
                               free=("json", "check_resolution", "curve", "max_steps"),
-                              normalize={"c_lambda_range": _range, "band": _band})
+                              normalize={"c_lambda_range": _range, "band": parse_band})
         budget = args.max_steps if "max_steps" in getattr(args, "given_options", ()) else None
         for key, value in record["arguments"].items():
             setattr(args, key, value)
@@ -198,7 +201,6 @@ def _progress(kind):
 
 
 def _report(result, kind, args):
-    from .curves import curve_points
     curves = [curve_points(b, kind) for b in result["curves"]]
     for i, c in enumerate(curves):
         pts = c["points"]
@@ -235,10 +237,8 @@ def _report(result, kind, args):
 
 
 def _finish(args, command, summary):
-    from .curves import checkpoint_paths
     stem = args.out[:-5] if args.out.endswith(".json") else args.out
     _, curve_path = checkpoint_paths(stem)
-    from continuation.branch import goes_on
     # a run that went on with one curve (--curve) is finished only when every curve is
     unfinished = [i for i, c in enumerate(summary["curves"]) if goes_on(c["stop_reason"])]
     summary = dict(command=command, finished=not unfinished,
@@ -252,7 +252,6 @@ def _finish(args, command, summary):
 
 
 def run_foldcurve(args):
-    from .curves import fold_curve_of_channel
     stem = _start_run(args, "foldcurve", ("c_lambda_start", "c_lambda_stop"))
     par = _params(args, args.c_lambda_start)
     ch = _channel(args, par)
@@ -286,8 +285,6 @@ def _range(text):
 
 
 def run_neutral(args):
-    from .commands import _band
-    from .curves import hopf_rows, neutral_curves
     stem = _start_run(args, "neutral", ("c_lambda", "re_start", "re_stop"))
     if args.branch not in ("lower", "upper"):
         raise ParameterError(f"--branch must be lower or upper (got {args.branch!r})")
@@ -299,7 +296,7 @@ def run_neutral(args):
         except ImportError:
             backend = "arpack"
     par = _params(args, args.c_lambda, re=args.re_start)
-    band = _band(args.band)
+    band = parse_band(args.band)
     zero_hopf = None
     if getattr(args, "zero_hopf", False):
         if not (isinstance(args.zero_hopf_nev, int) and args.zero_hopf_nev >= 1):
@@ -319,10 +316,8 @@ def run_neutral(args):
         f"Re = {r:.6f} (omega {w:.6f})" for r, w in result["hopf"]) or "none"))
     summary = _report(result, "hopf", args)
     summary["hopf"] = hopf_rows(result, args.c_lambda)
-    from .commands import resolution_record
     summary["resolution"] = resolution_record(ch, "neutral curves")
     if getattr(args, "check_resolution", False):
-        from .resolution import check_curve_points
         summary["resolution"]["check"] = check_curve_points(
             ch, par, result["curves"], saved=_saved_check(args.out),
             on_row=lambda rows: _save_check(args.out, rows))

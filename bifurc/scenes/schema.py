@@ -2,7 +2,7 @@
 
     bifurc run SCENE.toml [--dry-run] [--store DIR] [--out DIR] [--mesh LEVEL] [--json FILE]
 
-A scene (all quantities dimensionless, MODEL.md):
+A scene (all quantities dimensionless, docs/MODEL.md):
 
     [scene]
     name = "c1600"                 # default: the file's stem
@@ -14,7 +14,7 @@ A scene (all quantities dimensionless, MODEL.md):
     [neutral]                      # foldcurve, neutral, cycle and orbit may name a mesh of
     mesh = "dynamic"               # their own (default: [scene] mesh); --mesh overrides all
 
-The results need stages (bifurc.stages): folds, stability, hopf and energy need the branch
+The results need stages (bifurc.scenes.stages): folds, stability, hopf and energy need the branch
 (stability and hopf: with eigenvalues at every point), figures the stages they draw.  Each
 stage's result is stored in STORE/<stage>-<key>/ (default store: .bifurc-store) under a key
 = hash of its inputs, its upstream keys and the code version (a hash of the source files of
@@ -24,28 +24,28 @@ one line naming the key and what is allowed (exit status 2).
 """
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import os
-import shutil
-import time
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from channel.mesh import LEVELS as MESH_LEVELS
-from continuation.branch import SIDECAR
 
-from .params import ParameterError, RunFailed, RunInterrupted
+from ..params import BRANCH_NAMES, ParameterError
+from .graph import figure_inputs, needed_tables
 
 RESULTS = ("steady", "branch", "folds", "stability", "hopf", "foldcurve", "neutral", "cycle",
            "orbit", "energy", "figures")
+
+
 LEVELS = tuple(MESH_LEVELS)
-BRANCHES = ("upper", "intermediate", "lower")
+
+
+BRANCHES = BRANCH_NAMES
+
+
 FIGURES = ("diagram", "stability", "walls", "plane", "cycle", "orbit")
-DEFAULT_STORE = ".bifurc-store"
-CODE_PACKAGES = ("bifurc", "channel", "solvers", "continuation")
 
 
 class SceneError(ParameterError):
@@ -68,7 +68,11 @@ def _num(allowed, test, default=None):
 
 
 POS = lambda v: v > 0              # noqa: E731
+
+
 NONNEG = lambda v: v >= 0          # noqa: E731
+
+
 ANY = lambda v: True               # noqa: E731
 
 
@@ -83,6 +87,8 @@ def _pair(allowed, test, default):
 # the mesh of an independent stage: its own level where it needs another resolution than the
 # scene's (converged fold curves on coarse, the resolved neutral curve on dynamic)
 STAGE_MESH = Opt("string", "", "one of " + ", ".join(LEVELS) + " (default: [scene] mesh)", None, ("",) + LEVELS)
+
+
 STAGE_MESH_TABLES = ("foldcurve", "neutral", "cycle", "orbit")
 
 
@@ -143,6 +149,7 @@ SCHEMA = {
     "resolution": {"check": Opt("bool", False, "true or false (true: the hopf, neutral and orbit "
                                 "stages relocate their Hopf points on the next mesh rung)")},
 }
+
 
 _KIND_TEXT = {"number": "a number", "integer": "an integer", "string": "a string", "bool": "true or false",
               "numbers": "a number or a list of numbers", "list": "a list"}
@@ -243,7 +250,6 @@ def parse_scene(data: dict, source="<scene>", mesh=None) -> Scene:
 
 
 def _check_required(scene, prefix):
-    from .stages import needed_tables
     for result, table in needed_tables(scene):
         for key, opt in SCHEMA[table].items():
             if opt.default is None and scene.tables[table][key] is None:
@@ -266,7 +272,6 @@ def _check_required(scene, prefix):
         if t[a] is not None and t[a] == t[b]:
             raise SceneError(f"{prefix}[{table}] {b} must differ from {a} (both {t[a]:g})")
     if "figures" in scene.results:
-        from .stages import figure_inputs
         if not figure_inputs(scene):
             raise SceneError(f"{prefix}result 'figures' has nothing to draw: ask for one of steady, "
                              f"branch, stability, foldcurve, neutral, cycle, orbit too")
@@ -288,169 +293,3 @@ def load_scene(path, mesh=None) -> Scene:
         raise SceneError(f"{path}: not a text (TOML) file") from None
     return parse_scene(data, path, mesh)
 
-
-# ---- keys, the store
-
-_CODE_VERSION = {}
-
-
-def code_version(root=None):
-    """Hash of the .py files of the packages bifurc/, channel/, solvers/, continuation/ that
-    exist beside this package (paths and contents; no git needed)."""
-    root = Path(root or Path(__file__).resolve().parent.parent)
-    if root not in _CODE_VERSION:
-        h = hashlib.sha256()
-        for pkg in CODE_PACKAGES:
-            for path in sorted((root / pkg).rglob("*.py")) if (root / pkg).is_dir() else ():
-                h.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes() + b"\0")
-        _CODE_VERSION[root] = h.hexdigest()[:16]
-    return _CODE_VERSION[root]
-
-
-# What besides the code and the inputs can change a stored result beyond rounding:
-# - the LU backend (solvers.linear, BIFURC_LU): PARDISO perturbs tiny pivots where SuperLU
-#   pivots by threshold, and runs out of memory later, so a near-singular step or a large
-#   mesh can fail on one and pass on the other (where both pass, the coarse c_lambda 1600
-#   trace's folds agree to 5e-14);
-# - scikit-fem (the mesh's dof numbering and quadrature: the meaning of a stored state),
-#   numpy and scipy (ARPACK, SuperLU, sparse orderings), pypardiso (the MKL it brings),
-#   petsc4py and slepc4py (the eigen backend and its defaults): any version change.
-# Not in the key: the thread count.  MKL's conditional numerical reproducibility makes a
-# run bitwise repeatable for a given count (solvers.linear), not across counts: another
-# count sums in another order.  Measured on that trace with 1 and 2 threads: the folds agree
-# to 8e-14, the branch points lie up to 1.1e-5 apart in Re (the step control meets the
-# rounding differences), each converged to 1e-9 on the same branch: the same result.
-KEY_PACKAGES = ("numpy", "scipy", "scikit-fem", "pypardiso", "petsc4py", "slepc4py")
-
-
-def environment():
-    """The LU backend and the versions of KEY_PACKAGES (None where not installed)."""
-    from importlib.metadata import PackageNotFoundError, version
-    from solvers.linear import default_backend
-
-    def installed(name):
-        try:
-            return version(name)
-        except PackageNotFoundError:
-            return None
-    return {"lu": default_backend(), "versions": {name: installed(name) for name in KEY_PACKAGES}}
-
-
-def stage_key(name, inputs, upstream_keys, version, env=None):
-    text = json.dumps({"stage": name, "inputs": inputs, "upstream": upstream_keys, "code": version,
-                       "environment": environment() if env is None else env}, sort_keys=True)
-    return hashlib.sha256(text.encode()).hexdigest()[:20]
-
-
-@dataclass
-class PlannedStage:
-    name: str
-    inputs: dict
-    upstream: list
-    key: str = ""
-    folder: Path = None
-    stored: bool = False
-
-
-def plan(scene: Scene, store=DEFAULT_STORE, version=None):
-    """The stages the scene's results need, in order, each with its key and whether the
-    store holds it."""
-    from .stages import stage_graph
-    version = version or code_version()
-    env = environment()
-    stages = stage_graph(scene)
-    keys = {}
-    for st in stages:
-        st.key = keys[st.name] = stage_key(st.name, st.inputs, {u: keys[u] for u in st.upstream},
-                                           version, env)
-        st.folder = Path(store) / f"{st.name}-{st.key}"
-        st.stored = (st.folder / "stage.json").is_file()
-    return stages
-
-
-def _read_json(path):
-    with open(path) as f:
-        return json.load(f)
-
-
-@dataclass
-class SceneRun:
-    scene: Scene
-    stages: list
-    results: dict                     # stage -> result (the stored JSON)
-    records: list                     # {stage, action, key, seconds, folder}
-
-
-def run_scene(scene: Scene, store=DEFAULT_STORE, log=print, note=None):
-    """Run the stages of `scene` that the store does not hold (in graph order), reuse the
-    others.  Each computed stage writes result.json and files in its folder, then stage.json
-    (so a folder without it is an unfinished stage).  Returns a SceneRun."""
-    from .commands import failure_names
-    from .stages import StageContext, compute
-    from .storage import write_json
-    version = code_version()
-    stages = plan(scene, store, version)
-    ctx = StageContext(scene, note or log)
-    results, records = {}, []
-    for st in stages:
-        t0 = time.perf_counter()
-        if st.stored:
-            results[st.name] = _read_json(st.folder / "result.json")
-            action = "reused"
-        else:
-            log(f"stage {st.name}: running (key {st.key})")
-            st.folder.mkdir(parents=True, exist_ok=True)
-            done = [r["stage"] for r in records]
-            kept = (f"the completed stages ({', '.join(done)}) are stored in {store}" if done
-                    else "no stage was completed")
-            with failure_names(f"scene {scene.name}: stage {st.name}", lambda: kept):
-                result = compute(st.name, ctx, st, {u: (results[u], stages_by(stages, u).folder) for u in st.upstream})
-            write_json(st.folder / "result.json", result)
-            write_json(st.folder / "stage.json", {"stage": st.name, "key": st.key, "inputs": st.inputs,
-                                                  "upstream": st.upstream, "code_version": version,
-                                                  "scene": scene.source, "seconds": time.perf_counter() - t0})
-            results[st.name] = _read_json(st.folder / "result.json")
-            action = "ran"
-        records.append({"stage": st.name, "action": action, "key": st.key,
-                        "seconds": time.perf_counter() - t0, "folder": str(st.folder)})
-        if action == "ran":
-            log(f"stage {st.name}: done in {records[-1]['seconds']:.1f} s")
-    return SceneRun(scene, stages, results, records)
-
-
-def stages_by(stages, name):
-    return next(s for s in stages if s.name == name)
-
-
-def write_outputs(run: SceneRun, out):
-    """Copy every stage's result (as <stage>.json) and figure into `out`, with tables.md."""
-    from .paper import tables_text
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    written = []
-    for st in run.stages:
-        shutil.copyfile(st.folder / "result.json", out / f"{st.name}.json")
-        written.append(out / f"{st.name}.json")
-        result = run.results[st.name]
-        for name in result.get("figures", []) + result.get("files", []):   # PNGs, npz files
-            shutil.copyfile(st.folder / name, out / name)
-            written.append(out / name)
-            states = st.folder / (name + SIDECAR)     # a branch file's states (continuation.branch)
-            if states.exists():
-                shutil.copyfile(states, out / states.name)
-                written.append(out / states.name)
-    (out / "tables.md").write_text(tables_text(run))
-    return written + [out / "tables.md"]
-
-
-# ---- the commands (bifurc.paper: `bifurc run`, `bifurc paper` and the printed tables)
-
-def add_scene_commands(sub):
-    """Register `bifurc run` and `bifurc paper` on the subparsers of bifurc.cli."""
-    from .paper import add_run_command, add_paper_command
-    add_run_command(sub)
-    add_paper_command(sub)
-
-
-__all__ = ["Scene", "SceneError", "SceneRun", "load_scene", "parse_scene", "plan", "run_scene",
-           "code_version", "add_scene_commands", "write_outputs", "RunFailed", "RunInterrupted"]

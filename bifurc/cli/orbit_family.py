@@ -1,5 +1,5 @@
 """`bifurc orbit --continue-to` and `--resume`: the cycle family in Re from the start's orbit,
-checkpointed after every point, and its resume (bifurc/orbit_commands.py runs the start).
+checkpointed after every point, and its resume (bifurc/cli/orbit.py runs the start).
 
 With --out F the family's state goes to family_checkpoint_path(F) after every point (solvers.
 orbit_events.save_family: the continuation's state, the number of rows of F it covers, the
@@ -14,16 +14,26 @@ import time
 
 import numpy as np
 
-from .orbit_commands import _finish, _multiplier_options, _OrbitRun
-from .params import ParameterError, check_level
+from solvers.orbit_events import crossing_value, load_family, save_family
+from solvers.orbits import OrbitStats, Trajectory
+
+from ..channel import Channel
+from ..orbits import (ChannelOrbitProblem, channel_family, family_checkpoint_path, load_orbit_file,
+                      orbit_cost)
+from ..params import ParameterError, check_level, parameters_from_info
+from ..reporting import failure_names
+from ..storage import json_ready
+from .options import parse_band
+from .orbit_run import OrbitRun, finish_run, multiplier_options
+from .resume import model_record, refuse_contradictions
+
 
 __all__ = ["RECORDED", "orbit_record", "orbit_family", "resume_orbit"]
 
-def _special_row(d):
+def special_row(d):
     """JSON view of a special point of the family (solvers.orbit_family.continue_orbits): kind,
     Re, T, arclength, bracketing points, leading multipliers, refined (an orbit was converged
     there) and the test function |mu| - 1 of the crossing multiplier (None at a fold)."""
-    from solvers.orbit_events import crossing_value
     mu = d.get("multipliers")
     row = {k: v for k, v in d.items() if k not in ("orbit", "multipliers")}
     row["multipliers"] = [[float(z.real), float(z.imag)] for z in (mu if mu is not None else [])]
@@ -41,7 +51,6 @@ RECORDED = ("branch", "from_hopf", "continue_to", "steps", "amplitude", "tol", "
 def orbit_record(args, params_info, mesh):
     """{dest: value} of the options a family checkpoint records: the model's (params_info of the
     start's steady state, mesh level) and RECORDED."""
-    from .resume_check import model_record
     return {**model_record(params_info, mesh), **{k: getattr(args, k) for k in RECORDED}}
 
 
@@ -49,11 +58,6 @@ def orbit_family(args, run, stats, orbit=None, resume=None, saved=None):
     """The family from `orbit` to --continue-to (or from a checkpoint: resume = (state, family),
     saved = its CLI record), a row per point; with --out checkpointed after every point in
     family_checkpoint_path(--out) (the solver's state, the rows so far, the last steady state)."""
-    from solvers.orbit_events import save_family
-    from solvers.orbits import OrbitStats, Trajectory
-    from .commands import failure_names
-    from .orbits import channel_family, family_checkpoint_path, orbit_cost
-    from .storage import _plain
     problem = run.problem
     post = OrbitStats(**saved["post"]) if saved else OrbitStats()   # the maps recomputed for the rows
     found = list(saved["found"]) if saved else []
@@ -69,7 +73,7 @@ def orbit_family(args, run, stats, orbit=None, resume=None, saved=None):
 
     def special(d):
         # as found: a long family run that is stopped keeps its located points
-        found.append(_special_row(d))
+        found.append(special_row(d))
         g = found[-1]["test_function"]
         how = ("interpolated (refinement failed)" if not found[-1]["refined"] else
                "refined" + (f", test function {g:+.1e}" if g is not None else ""))
@@ -83,7 +87,7 @@ def orbit_family(args, run, stats, orbit=None, resume=None, saved=None):
     def checkpoint(state, family):
         meta = {"command": "orbit", "params": params, "record": record, "orbits": len(run.rows),
                 "found": found, "post": vars(post)}
-        save_family(path, state, family, extra={"meta": json.dumps(_plain(meta)), "steady": run.steady[-1]})
+        save_family(path, state, family, extra={"meta": json.dumps(json_ready(meta)), "steady": run.steady[-1]})
     if path:
         print(f"  family checkpoint {path}, rewritten after every point (resume with bifurc orbit "
               f"--resume {args.out})", flush=True)
@@ -95,7 +99,7 @@ def orbit_family(args, run, stats, orbit=None, resume=None, saved=None):
                        if run.rows else "orbit family", saved_text):
         family = channel_family(problem, orbit, args.continue_to, ds=args.ds, tol=args.tol, callback=point,
                                 on_special=special, checkpoint=checkpoint if path else None, resume=resume,
-                                stats=stats, **_multiplier_options(args))
+                                stats=stats, **multiplier_options(args))
     run.out["family"] = {"stop_reason": family.stop_reason, "stats": family.stats,
                          "postprocessing": orbit_cost(post), "special": found}
     print(f"  family: {len(family.points)} orbits, stop: {family.stop_reason}, special points: "
@@ -105,13 +109,6 @@ def orbit_family(args, run, stats, orbit=None, resume=None, saved=None):
 def resume_orbit(args):
     """`bifurc orbit --resume F`: the family of the run whose --out was F, from its checkpoint
     (family_checkpoint_path(F)) with the run's settings; given options must agree with them."""
-    from solvers.orbit_events import load_family
-    from solvers.orbits import OrbitStats
-    from .channel import Channel
-    from .commands import _band
-    from .orbits import ChannelOrbitProblem, family_checkpoint_path, load_orbit_file
-    from .params import parameters_from_info
-    from .resume_check import refuse_contradictions
     path = args.resume
     ckpt = family_checkpoint_path(path)
     if not os.path.isfile(path):
@@ -128,7 +125,7 @@ def resume_orbit(args):
     except Exception as err:            # any failure to read it: not a checkpoint of this command
         raise ParameterError(f"--resume: {ckpt} is not the family checkpoint of `bifurc orbit` "
                              f"({type(err).__name__})") from None
-    refuse_contradictions(args, record, normalize={"band": _band})
+    refuse_contradictions(args, record, normalize={"band": parse_band})
     for k in RECORDED:
         setattr(args, k, record[k])
     args.out = path
@@ -145,9 +142,9 @@ def resume_orbit(args):
     ch = Channel(check_level(record["mesh"]), wall_inertia=par.wall_mass > 0)
     if ch.model.n != state.x.size - 2:
         raise ParameterError(f"--resume: {ckpt} has {state.x.size - 2} unknowns, the mesh {ch.model.n}")
-    run = _OrbitRun(args, ch, ChannelOrbitProblem(ch, par), out, U_steady, series, U0s, walls)
+    run = OrbitRun(args, ch, ChannelOrbitProblem(ch, par), out, U_steady, series, U0s, walls)
     print(f"periodic orbit family, resuming {path} (checkpoint {ckpt}): {len(family.points)} family points, "
           f"the last at Re = {state.x[-1]:.6f}, T = {state.x[-2]:.6f}; next step ds = {state.ds:.4g} towards "
           f"Re = {args.continue_to:g}; mesh {ch.level}, {args.steps} BDF2 steps per period", flush=True)
     orbit_family(args, run, OrbitStats(**state.stats), resume=(state, family), saved=saved)
-    return _finish(run)
+    return finish_run(run)

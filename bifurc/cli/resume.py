@@ -22,7 +22,9 @@ import argparse
 import math
 import os
 
-from .params import ParameterError
+from continuation import Branch
+
+from ..params import ParameterError
 
 __all__ = ["explicit_options", "model_record", "refuse_contradictions", "load_branch_file",
            "branch_record", "cycle_record"]
@@ -123,7 +125,6 @@ def refuse_contradictions(args, recorded, path=None, free=("json",), normalize=N
 def load_branch_file(path, what="--resume"):
     """The continuation Branch of a `bifurc branch` file, or ParameterError saying why `path`
     is not one (missing, unreadable, another kind of file)."""
-    from continuation import Branch
     if not os.path.isfile(path):
         raise ParameterError(f"{what}: no such file {path}")
     try:

@@ -31,15 +31,29 @@ import time
 
 import numpy as np
 
+from solvers.map_hopf import discrete_growth_rate
 from solvers.newton import NewtonError
+from solvers.orbits import OrbitError
 
-from .params import ParameterError, check_level
+from ..channel import Channel
+from ..orbits import (ChannelOrbitProblem, channel_cycle_from_hopf, channel_orbit, grow_from_hopf,
+                      hopf_normal_form, hopf_point_from_spectrum, map_hopf_state, measure_lu,
+                      orbit_cost, steady_near)
+from ..params import ParameterError, check_level
+from ..problem import ChannelProblem
+from ..reach import steady_at
+from ..reporting import failure_names
+from ..resolution import check_leading_hopf
+from ..stability import spectrum
+from .options import model_args, params_from, parse_band, resolution_record
+from .orbit_family import orbit_family, resume_orbit
+from .orbit_run import OrbitRun, finish_run, multiplier_options
 
-__all__ = ["add_orbit_command", "run_orbit"]
+
+__all__ = ["add_commands", "run_orbit"]
 
 
-def add_orbit_command(sub):
-    from .cli import _model_args
+def add_commands(sub):
     p = sub.add_parser("orbit", help="a limit cycle as a periodic orbit: Newton on the BDF2 period "
                        "map, Floquet multipliers, Hopf start, continuation in Re")
     p.add_argument("--branch", default="lower", help="steady branch: upper, intermediate or lower (default)")
@@ -83,54 +97,14 @@ def add_orbit_command(sub):
                    "with --continue-to also the family checkpoint FILE-stem.family.npz")
     p.add_argument("--resume", metavar="FILE", help="continue the family of the run whose --out was FILE "
                    "(from its checkpoint, with that run's settings)")
-    _model_args(p, re_required=False)
+    model_args(p, re_required=False)
     p.add_argument("--re", type=float, help="Reynolds number of the steady state at the start (> 0)")
     p.set_defaults(run=run_orbit)
     return p
 
 
-def _mu_text(row, k=4):
-    return ", ".join(f"{m['real']:+.5f}{m['imag']:+.5f}i" for m in row["multipliers"][:k])
-
-
-def _print_orbit(row):
-    e = row["energy"]
-    print(f"  {row['kind']}: Re = {row['p']:.6f}, T = {row['T']:.6f}, p_mid = {row['p_mid_mean']:.6f} "
-          f"+- {row['p_mid_amplitude']:.4e} (steady {row['steady_p_mid']:.6f}), |mu_1 - 1| = "
-          f"{row['trivial_error']:.1e}, {'stable' if row['stable'] else 'unstable'}", flush=True)
-    print(f"    multipliers ({row['n_multipliers']} computed, smallest |mu| "
-          f"{row['smallest_multiplier_abs']:.3f}): {_mu_text(row)}")
-    print(f"    energy averages P {e['average']['P']:.6f} F {e['average']['F']:.6f} D {e['average']['D']:.6f}; "
-          f"excess P {e['excess']['P']:+.4e} F {e['excess']['F']:+.4e} D {e['excess']['D']:+.4e}; "
-          f"balance of averages {e['average_balance']:+.1e}")
-    c = row["cost"]
-    if c is not None:
-        print(f"    cost: {c['lu_equivalents']} LU, {c['solves']} solves ({c['block_columns']} columns), "
-              f"{c['gmres_iterations']} GMRES / {c['picard_iterations']} Picard iterations, "
-              f"{c['period_maps']} period maps ({c['seconds']:.1f} s)", flush=True)
-
-
-def _print_table(rows):
-    print(f"{'Re':>11} {'T':>9} {'amp p_mid':>10} {'|mu2|':>8} {'mu2':>19} {'mu3':>19} {'stable':>6} "
-          f"{'excess P':>11} {'excess F':>11} {'excess D':>11}")
-    for r in rows:
-        mu = [m for m in r["multipliers"] if abs(complex(m["real"], m["imag"]) - 1) > r["trivial_error"]]
-        txt = [f"{m['real']:+.5f}{m['imag']:+.5f}i" for m in mu[:2]] + ["", ""]
-        x = r["energy"]["excess"]
-        print(f"{r['p']:11.5f} {r['T']:9.5f} {r['p_mid_amplitude']:10.4e} {mu[0]['abs'] if mu else float('nan'):8.5f} "
-              f"{txt[0]:>19} {txt[1]:>19} {str(r['stable']):>6} {x['P']:+11.4e} {x['F']:+11.4e} {x['D']:+11.4e}")
-
-
-def _multiplier_options(args):
-    """solve_orbit's method and multiplier options from --method, --multipliers and
-    --multiplier-radius."""
-    return dict(n_multipliers=args.multipliers, multiplier_radius=args.multiplier_radius or None,
-                method=args.method)
-
-
 def _orbit_from_file(args, problem, progress):
     """Orbit K of an --out file, converged again at its own Re (fixed) from its U0 and T."""
-    from .orbits import channel_orbit
     with np.load(args.from_orbit, allow_pickle=False) as f:
         meta, U0s, Ts, ps = json.loads(str(f["meta"])), f["U0"], f["T"], f["p"]
     k = args.orbit_index
@@ -143,10 +117,10 @@ def _orbit_from_file(args, problem, progress):
                              f"{problem.model.n}: another --mesh")
     print(f"  from {args.from_orbit}, orbit {k}: Re = {ps[k]:.6f}, T = {Ts[k]:.6f}")
     return channel_orbit(problem, U0s[k], float(Ts[k]), float(ps[k]), N=args.steps, tol=args.tol,
-                         callback=progress, **_multiplier_options(args))
+                         callback=progress, **multiplier_options(args))
 
 
-# The README's criticality study (coarse, c_lambda 100, the Hopf start at N = 20, 40, 80
+# The criticality study (docs/results.md, "Criticality study") (coarse, c_lambda 100, the Hopf start at N = 20, 40, 80
 # steps a period): the law Re - Re_0 = a A^2 has a = -0.44 at N = 20 (the wrong sign: the
 # 20-step map's Lyapunov coefficient has an O(h^2) error larger than itself), +6.64 at 40 and
 # +8.14 at 80 (Richardson: +8.6, supercritical).  Below this N the sign is not reliable.
@@ -189,59 +163,19 @@ def _check_args(args):
         raise ParameterError(f"orbit-index needs --from-orbit and must be >= 0 (got {args.orbit_index})")
 
 
-class _OrbitRun:
-    """The rows of a run and its files: the orbit file --out and --json, rewritten after every
-    orbit (`out` is the JSON summary; its "orbits" list is the rows)."""
-
-    def __init__(self, args, channel, problem, out, U_steady, series=(), U0s=(), walls=()):
-        self.args, self.ch, self.problem, self.out = args, channel, problem, out
-        self.rows, self.series, self.U0s, self.walls = out["orbits"], list(series), list(U0s), list(walls)
-        self.steady = [U_steady]       # the steady state at the last orbit's p: the next Newton guess
-
-    def record(self, traj, multipliers, kind, cost):
-        from .cycles import ChannelDAE
-        from .orbits import describe_orbit, steady_near
-        parp = self.problem.par(traj.p)
-        self.steady.append(steady_near(self.ch, parp, self.steady[-1]))
-        row, s = describe_orbit(self.ch, parp, traj, multipliers, self.steady[-1])
-        row.update(kind=kind, cost=cost)
-        self.rows.append(row)
-        self.series.append(s)
-        self.U0s.append(traj.states[0])
-        self.walls.append(ChannelDAE(self.ch, parp).wall(self.steady[-1]))
-        _print_orbit(row)
-        self.write()
-
-    def write(self):
-        from .orbits import save_orbits
-        from .storage import write_json
-        if self.args.out:
-            save_orbits(self.args.out, self.ch, self.rows, self.series, self.U0s, self.walls, self.out)
-        if self.args.json:
-            write_json(self.args.json, self.out)
-
-
 def run_orbit(args):
     if args.resume is not None:
-        from .orbit_family_commands import resume_orbit
         return resume_orbit(args)
-    from .channel import Channel
-    from .commands import _band, _params_from
-    from .orbits import (ChannelOrbitProblem, channel_orbit, grow_from_hopf,
-                         hopf_point_from_spectrum, measure_lu, orbit_cost)
-    from .problem import ChannelProblem
-    from .reach import steady_at
-    from .stability import spectrum
     _check_args(args)
     if args.steps < CRITICALITY_STEPS:
-        print(f"bifurc: warning: --steps {args.steps} is below {CRITICALITY_STEPS}, where the README's "
+        print(f"bifurc: warning: --steps {args.steps} is below {CRITICALITY_STEPS}, where the "
               f"criticality study finds the sign of a Hopf start's law (and radial multiplier) "
               f"reliable; at 20 steps it came out wrong", file=sys.stderr)
-    par = _params_from(args)
+    par = params_from(args)
     ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
     log = lambda m: print(m, file=sys.stderr)
     U, label, _ = steady_at(ch, par, args.branch, log=log)
-    sp = spectrum(ChannelProblem(ch, par), U, par.re, band=_band(args.band), backend="arpack")
+    sp = spectrum(ChannelProblem(ch, par), U, par.re, band=parse_band(args.band), backend="arpack")
     problem = ChannelOrbitProblem(ch, par)
     hopf, lam = hopf_point_from_spectrum(U, par.re, sp, args.omega)
     lu = measure_lu(problem, U, par.re, args.steps)
@@ -250,10 +184,8 @@ def run_orbit(args):
     print(f"  leading complex eigenvalue {lam.real:+.6f} {lam.imag:+.6f}i (T = 2 pi / omega = "
           f"{2 * np.pi / lam.imag:.5f}); one LU of the step matrix {lu['lu_seconds']:.2f} s, one solve "
           f"{lu['solve_seconds']:.3f} s")
-    from .commands import resolution_record
     resolution = resolution_record(ch, "orbits and their Hopf points")
     if getattr(args, "check_resolution", False) and args.from_hopf:
-        from .resolution import check_leading_hopf
         resolution["check"] = check_leading_hopf(ch, par, U, lam.imag, log)
     sigma_h, T_h = _discrete_mode(lam, args.steps)
     eigenvalue = [float(lam.real), float(lam.imag)]           # at RE
@@ -267,8 +199,8 @@ def run_orbit(args):
            "resolution": resolution, "criticality": criticality_record(args.steps),
            "multiplier_options": {"initial": args.multipliers, "radius": args.multiplier_radius or None,
                                   "max": 48}, "orbits": []}
-    run = _OrbitRun(args, ch, problem, out, U)
-    mopts = _multiplier_options(args)
+    run = OrbitRun(args, ch, problem, out, U)
+    mopts = multiplier_options(args)
     t0 = time.perf_counter()
     points, orbit = None, None
     if args.from_orbit and args.orbit_index is not None:
@@ -320,15 +252,13 @@ def run_orbit(args):
     if not hasattr(orbit, "trajectory"):
         raise ParameterError("from-orbit needs --grow-to (the file's orbit has no trajectory here)")
     if args.continue_to is not None:
-        from .orbit_family_commands import orbit_family
         orbit_family(args, run, orbit.stats, orbit=orbit)
-    return _finish(run)
+    return finish_run(run)
 
 
 def _discrete_mode(lam, N):
     """The leading mode under the N-step period map (solvers.map_hopf.discrete_growth_rate),
     printed: BDF2 damps it, so the map's Hopf point lies past the equations'."""
-    from solvers.map_hopf import discrete_growth_rate
     sigma_h, T_h = discrete_growth_rate(lam, N)
     print(f"  under {N} BDF2 steps a period it grows at {sigma_h:+.6f} (T = {T_h:.5f}): the period "
           f"map's Hopf point is where this is 0")
@@ -339,12 +269,9 @@ def _locate_map_hopf(ch, par, U, sp, lam, args):
     """A Hopf start begins at the period map's Hopf point (bifurc.orbits.map_hopf_state), where
     its small cycles are born: from the equations' Hopf point (2 in Re before it on the medium
     channel at N = 40) Newton wandered in Re.  If the secant fails, the start is at --re."""
-    from solvers.orbits import OrbitError
-    from .commands import _band
-    from .orbits import map_hopf_state
     log = lambda m: print(m, file=sys.stderr, flush=True)
     try:
-        V, p, sp_h, lam_h, history = map_hopf_state(ch, par, U, sp, lam, args.steps, _band(args.band), log)
+        V, p, sp_h, lam_h, history = map_hopf_state(ch, par, U, sp, lam, args.steps, parse_band(args.band), log)
     except (OrbitError, ValueError) as err:
         print(f"  warning: the period map's Hopf point was not found ({err}); the start is at "
               f"Re = {par.re:g}", file=sys.stderr)
@@ -359,23 +286,17 @@ def _start_base(args, ch, par, U, hopf, base):
     """The Hopf point a --from-orbit file's start measured its amplitudes from (base: its
     map_hopf record; the steady state and eigenvector there), so that --grow-to's 2A, 4A, ...
     continue that scale; `hopf` (at RE) for a file without one."""
-    from .commands import _band
-    from .orbits import hopf_point_from_spectrum, steady_near
-    from .problem import ChannelProblem
-    from .stability import spectrum
     if not base:
         return hopf
     par_h = par.replace(re=float(base["re"]))
     V = steady_near(ch, par_h, U)
-    sp = spectrum(ChannelProblem(ch, par_h), V, par_h.re, band=_band(args.band), backend="arpack")
+    sp = spectrum(ChannelProblem(ch, par_h), V, par_h.re, band=parse_band(args.band), backend="arpack")
     return hopf_point_from_spectrum(V, par_h.re, sp, base["eigenvalue"][1])[0]
 
 
 def _hopf_start(args, run, U, re, sp, omega, mopts):
     """The two orbits (A, A/2) of a Hopf start, each recorded and written as it converges: a
     failure or a kill during the A/2 solve keeps the A orbit (an hour's work on medium)."""
-    from .commands import failure_names
-    from .orbits import channel_cycle_from_hopf, orbit_cost
     mark = [time.perf_counter()]
 
     def converged(A, orbit):
@@ -407,7 +328,6 @@ def _normal_form(args, run, U, re, omega):
     """The equations' Hopf point near the start's base and its normal form (l1, the law, the
     second-order cycle that starts each orbit), in the JSON's normal_form; with
     --re-offset it sets args.amplitude. None (the plain guess u_H + A Re phi) if it fails."""
-    from .orbits import hopf_normal_form
     t0 = time.perf_counter()
     try:
         nf, h = hopf_normal_form(run.ch, run.problem.par(re), U, omega)
@@ -447,8 +367,3 @@ def _progress(info):
           f"Re = {info['p']:.6g}, {info['gmres']} GMRES iterations so far", file=sys.stderr, flush=True)
 
 
-def _finish(run):
-    print("orbit table (excess = period average - steady value at the same Re):")
-    _print_table(run.rows)
-    run.write()
-    return 0

@@ -1,127 +1,36 @@
-"""The scene commands and their printed tables.
-
-`bifurc run SCENE.toml [--dry-run] [--store DIR] [--out DIR] [--mesh L] [--json F]`: the
-stages of the scene (bifurc.scenes), run or reused, a table of each result, and a table of
-the stages (run or reused, key, wall time); the results are copied into --out.
-
-`bifurc paper [--out DIR] [--mesh L] [--store DIR] [--plane]`: the original work's main
-figures as far as our model gives them, i.e. the scenes scenes/c1600_diagram.toml and
-scenes/c500_diagram.toml (bifurcation diagrams with stability and energy tables) and, with
---plane, scenes/overview.toml (the Re-c_lambda plane: fold curves on coarse, the resolved
-neutral curve on dynamic), run
-through bifurc.scenes (stored stages reused), their figures and tables copied into one
-folder with report.md: our values beside the published ones of REFERENCE.md.  All
-quantities dimensionless."""
+"""The original work's main results beside ours: the paper scenes' tables and report.md
+(`bifurc paper`, bifurc.cli.scenes), and the tables every scene run writes."""
 from __future__ import annotations
 
 import math
-import os
-import time
 from pathlib import Path
 
-from .scenes import DEFAULT_STORE
+from .graph import code_version
 
-SCENES_DIR = Path(__file__).resolve().parent.parent / "scenes"
+SCENES_DIR = Path(__file__).resolve().parents[2] / "scenes"
+
+
 PAPER_SCENES = ("c1600_diagram", "c500_diagram", "overview")
-PLANE_SCENE = "overview"         # its neutral stage runs on `dynamic`: hours the first time
-CUSP_CONVERGED = (3221.97, 201.5256)     # REFERENCE.md: c_lambda, Re over coarse, medium, fine
 
-# Published values (REFERENCE.md, "c_lambda = 1600"): fine mesh of 36 657 triangles; the
+
+PLANE_SCENE = "overview"         # its neutral stage runs on `dynamic`: hours the first time
+
+
+CUSP_CONVERGED = (3221.97, 201.5256)     # docs/REFERENCE.md: c_lambda, Re over coarse, medium, fine
+
+
+# Published values (docs/REFERENCE.md, "c_lambda = 1600"): fine mesh of 36 657 triangles; the
 # Hopf values are brackets from time stepping, not eigenvalues.
 PUBLISHED_1600 = {"upper limit point Re": 202.316, "lower limit point Re": 201.834,
                   "upper-branch Hopf Re": 192.2, "lower-branch Hopf Re": 212.65}
-# REFERENCE.md, "What our converged model gives": our converged folds with the parallel
+
+
+# docs/REFERENCE.md, "What our converged model gives": our converged folds with the parallel
 # outlet (coarse to fine within 2e-5) and the c_lambda = 500 upper wall-mode periods.
 CONVERGED_1600 = {"upper limit point Re": 202.323, "lower limit point Re": 201.854}
+
+
 WALL_MODE_500 = {196.0: 5.4, 200.0: 6.6}
-
-
-# ---- `bifurc run`
-
-def add_run_command(sub):
-    p = sub.add_parser("run", help="run a scene file: only the stages its results need, stored "
-                       "results reused")
-    p.add_argument("scene", help="scene file (TOML), e.g. scenes/c1600_diagram.toml")
-    p.add_argument("--dry-run", action="store_true", help="print the plan (stages, run or reuse, keys) only")
-    p.add_argument("--store", default=DEFAULT_STORE, help=f"store folder (default {DEFAULT_STORE})")
-    p.add_argument("--out", help="folder for the tables, JSON and figures (default out/<scene name>)")
-    p.add_argument("--mesh", help="mesh level (coarse, medium, fine, dynamic), overriding the scene's and every stage's own")
-    p.add_argument("--json", metavar="FILE", help="also write the run record (stages, keys, times) as JSON")
-    p.set_defaults(run=run_command)
-
-
-def print_plan(stages, out=print):
-    out(f"  {'stage':<10} {'action':<7} {'key':<20}  needs")
-    for st in stages:
-        out(f"  {st.name:<10} {'reuse' if st.stored else 'run':<7} {st.key:<20}  {', '.join(st.upstream) or '-'}")
-
-
-def print_records(records, out=print):
-    out(f"  {'stage':<10} {'action':<7} {'key':<20} {'wall s':>9}")
-    for r in records:
-        out(f"  {r['stage']:<10} {r['action']:<7} {r['key']:<20} {r['seconds']:9.2f}")
-    ran = [r["stage"] for r in records if r["action"] == "ran"]
-    skipped = [r["stage"] for r in records if r["action"] == "reused"]
-    out(f"  ran: {', '.join(ran) or 'none'}; skipped (stored): {', '.join(skipped) or 'none'}; "
-        f"{sum(r['seconds'] for r in records):.1f} s in all")
-
-
-def run_command(args):
-    from .commands import note
-    from .scenes import code_version, load_scene, plan, run_scene, write_outputs
-    from .storage import write_json
-    scene = load_scene(args.scene, args.mesh)
-    stages = plan(scene, args.store)
-    print(f"scene {scene.name} ({scene.source}), mesh {scene.mesh_text()}, store {args.store}, "
-          f"code version {code_version()}", flush=True)
-    if args.dry_run:
-        print_plan(stages)
-        return 0
-    t0 = time.perf_counter()
-    run = run_scene(scene, args.store, log=lambda m: print(m, flush=True), note=note)
-    print(tables_text(run), end="")
-    print_records(run.records)
-    out = args.out or os.path.join("out", scene.name)
-    written = write_outputs(run, out)
-    print(f"wrote {len(written)} files in {out} ({time.perf_counter() - t0:.1f} s)")
-    if args.json:
-        write_json(args.json, {"scene": scene.name, "source": scene.source, "mesh": scene.mesh,
-                               "store": args.store, "code_version": code_version(),
-                               "stages": run.records, "results": run.results})
-    return 0
-
-
-# ---- `bifurc paper`
-
-def add_paper_command(sub):
-    p = sub.add_parser("paper", help="the c_lambda = 1600 and 500 diagrams with stability and energy "
-                       "tables, the Re-c_lambda plane, figures and a report of ours against the published values")
-    p.add_argument("--out", default="paper", help="output folder (default paper/)")
-    p.add_argument("--mesh", help="mesh level for every scene (default: the scenes', coarse)")
-    p.add_argument("--store", default=DEFAULT_STORE, help=f"store folder (default {DEFAULT_STORE})")
-    p.add_argument("--plane", action="store_true", help="add the Re-c_lambda plane (scenes/"
-                   f"{PLANE_SCENE}.toml: fold curves on coarse, the resolved neutral curve on dynamic, "
-                   "which takes hours the first time; stored stages are reused)")
-    p.set_defaults(run=run_paper)
-
-
-def run_paper(args):
-    from .scenes import load_scene, run_scene, write_outputs
-    t0 = time.perf_counter()
-    runs = []
-    for name in PAPER_SCENES:
-        if name == PLANE_SCENE and not getattr(args, "plane", False):
-            continue
-        scene = load_scene(SCENES_DIR / f"{name}.toml", args.mesh)
-        print(f"scene {scene.name} ({scene.source}), mesh {scene.mesh_text()}", flush=True)
-        run = run_scene(scene, args.store, log=lambda m: print(m, flush=True))
-        print_records(run.records)
-        write_outputs(run, os.path.join(args.out, scene.name))
-        runs.append(run)
-    path = Path(args.out) / "report.md"
-    path.write_text(report(runs, time.perf_counter() - t0))
-    print(f"wrote {path} and the figures and tables of {', '.join(r.scene.name for r in runs)} in {args.out}")
-    return 0
 
 
 def _f(x, digits=6):
@@ -153,16 +62,15 @@ def _nearest_point(run, re, branch):
 
 
 def report(runs, seconds):
-    from .scenes import code_version
     by = {r.scene.name: r for r in runs}
     lines = ["# bifurc paper: our values beside the published ones", "",
-             "Published: REFERENCE.md (P2/P1, 36 657 triangles; Hopf values from time stepping). "
+             "Published: docs/REFERENCE.md (P2/P1, 36 657 triangles; Hopf values from time stepping). "
              f"Ours: mesh {runs[0].scene.mesh}, eigenvalue-based stability, code version {code_version()} "
              f"(bifurc.scenes). Total {seconds:.0f} s.", ""]
     r = by.get("c1600_diagram")
     if r is not None:
         upper, lower = _folds(r)
-        lines += ["## c_lambda = 1600", "", "| quantity | ours | published | our converged (REFERENCE.md) |",
+        lines += ["## c_lambda = 1600", "", "| quantity | ours | published | our converged (docs/REFERENCE.md) |",
                   "|---|---|---|---|",
                   f"| upper limit point Re | {_f(upper, 8)} | {PUBLISHED_1600['upper limit point Re']} | {CONVERGED_1600['upper limit point Re']} |",
                   f"| lower limit point Re | {_f(lower, 8)} | {PUBLISHED_1600['lower limit point Re']} | {CONVERGED_1600['lower limit point Re']} |"]
@@ -195,7 +103,7 @@ def report(runs, seconds):
         upper, lower = _folds(r)
         lines += ["## c_lambda = 500", "", f"Limit points (ours): upper {_f(upper, 8)}, lower {_f(lower, 8)} "
                   "(no published values).", "",
-                  "| upper branch, Re | wall mode, ours | its period | REFERENCE.md period | published |",
+                  "| upper branch, Re | wall mode, ours | its period | docs/REFERENCE.md period | published |",
                   "|---|---|---|---|---|"]
         for re, period in WALL_MODE_500.items():
             p = _nearest_point(r, re, "upper")
@@ -224,12 +132,12 @@ def plane_lines(run):
              f"Figure: {run.scene.name}/plane.png. Fold curves on {t['foldcurve']['mesh']}, neutral "
              f"curves on {t['neutral']['mesh']}"
              + (f" ({neutral['resolution']['note']})" if neutral.get("resolution", {}).get("note") else "")
-             + ". Published (REFERENCE.md): a tongue of three steady states closing at a cusp; a "
+             + ". Published (docs/REFERENCE.md): a tongue of three steady states closing at a cusp; a "
                "non-monotonic lower-branch neutral curve (restabilising at large Re for large c_lambda).", ""]
     cusps = [sp for sp in fold.get("special_points", []) if sp["kind"] == "cusp"]
     for sp in cusps:
         lines.append(f"Cusp (ours): c_lambda {sp['c_lambda']:.2f}, Re {sp['re']:.4f}; converged "
-                     f"(REFERENCE.md): c_lambda {CUSP_CONVERGED[0]}, Re {CUSP_CONVERGED[1]}.")
+                     f"(docs/REFERENCE.md): c_lambda {CUSP_CONVERGED[0]}, Re {CUSP_CONVERGED[1]}.")
     hopf = neutral.get("hopf", [])
     starts = ", ".join(f"c_lambda {h['c_lambda']:g}, Re {h['re']:.4f} (omega {h['omega']:.4f})" for h in hopf)
     lines += ["", f"Neutral curves from the Hopf points {starts or 'none'}.", "",
@@ -248,8 +156,6 @@ def plane_lines(run):
         f"{sp['kind']} (Re {sp['re']:.4f}, c_lambda {sp['c_lambda']:.4f})" for sp in codim2) or "none"), ""]
     return lines
 
-
-# ---- the human view of a run's results
 
 def _fmt(v):
     if v is None:
@@ -310,3 +216,4 @@ def tables_text(run):
     if "orbit" in r:
         out.append(_table("periodic orbit", r["orbit"]["orbits"], ["p", "T", "p_mid_amplitude", "stable", "trivial_error"]))
     return "".join(out)
+
