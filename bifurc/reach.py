@@ -251,7 +251,7 @@ def _from_coarse(channel, par, branch, log, ds):
     The coarse statics are converged to 2e-4 in Re (bifurc.resolution), so away from the
     limit points the coarse branch and this mesh's are the same branch: on fine or dynamic
     the path's tens of Newton solves cost coarse's instead of theirs."""
-    coarse = channel.on_level("coarse")
+    coarse = channel.on_mesh("coarse")
     try:
         U, label, info = steady_at(coarse, par, branch, log=log, ds=ds)
     except (ParameterError, NewtonError):

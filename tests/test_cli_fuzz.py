@@ -11,6 +11,7 @@ so every argument list that passes the checks ends at "bifurc: failed: ... NoCom
 import argparse
 import json
 import os
+import sys
 
 import numpy as np
 import pytest
