@@ -75,8 +75,11 @@ def streamfunction(channel, geometry, u, x_range, nx=700, ny=120):
     wall y = 0 is a streamline, psi = 0 there; the upper wall carries the flux, 1 for a
     state), masked outside the deformed channel.  Its contours are the streamlines, closed
     eddies included."""
+    return _streamfunction_on(_triangulation(channel, geometry), u, x_range, nx, ny)
+
+
+def _streamfunction_on(tri, u, x_range, nx=700, ny=120):
     import matplotlib.tri as mtri
-    tri = _triangulation(channel, geometry)
     nv = tri.x.size
     gx = np.linspace(x_range[0], x_range[1], nx)
     gy = np.linspace(0.0, float(tri.y.max()), ny)
@@ -99,7 +102,7 @@ def _draw(ax, channel, geometry, u, pressure, x_range, title, perturbation):
     cs = ax.tricontourf(tri, pv, levels=np.linspace(lo, hi, 25) if hi > lo else 25,
                         cmap="RdBu_r" if perturbation else "viridis", extend="both")
     ax.figure.colorbar(cs, ax=ax, shrink=0.9, pad=0.01, label="pressure" + (" perturbation" if perturbation else ""))
-    X, Y, psi = streamfunction(channel, geometry, u, x_range)
+    X, Y, psi = _streamfunction_on(tri, u, x_range)
     if perturbation:
         m = float(np.abs(psi).max()) or 1.0
         levels = np.linspace(-m, m, 16)[1:-1]      # an even count: no level at 0 (noise)

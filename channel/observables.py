@@ -21,7 +21,6 @@ from __future__ import annotations
 import numpy as np
 from skfem import FacetBasis, ElementTriP1, ElementTriP2
 
-from . import fluid as fl
 from .beam import hermite, internal_forces, pressure_load, stored_energies
 
 
