@@ -18,7 +18,7 @@ import time
 
 
 def measure(level):
-    from bifurc.channel import Channel
+    from bifurc import Channel
     from bifurc.cycles import ChannelDAE
     from bifurc.params import make_parameters
     from bifurc.problem import ChannelProblem
@@ -28,7 +28,7 @@ def measure(level):
     from solvers.timestep import integrate
     ch = Channel(level)
     par = make_parameters(re=195.0)
-    U = ch.steady(par).U
+    U = ch.with_parameters(par).steady().U
     J = ch.model.jacobian(U, None, par)
     linear.forget_analyses()
     t = time.perf_counter(); linear.factorize(J); lu_full = time.perf_counter() - t

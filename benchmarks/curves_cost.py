@@ -65,7 +65,7 @@ def counting(rows, stamp):
 
 def measure(job):
     from bifurc import curves
-    from bifurc.channel import Channel
+    from bifurc import Channel
     from bifurc.params import make_parameters
     kind, level, *rest = job.split(":")
     ch = Channel(level)

@@ -28,7 +28,7 @@ sys.path.insert(0, ROOT)
 
 import numpy as np  # noqa: E402
 
-from bifurc.channel import Channel  # noqa: E402
+from bifurc import Channel  # noqa: E402
 from bifurc.params import make_parameters  # noqa: E402
 from bifurc.problem import ChannelProblem  # noqa: E402
 from bifurc.resolution import relocate_hopf  # noqa: E402
@@ -51,7 +51,7 @@ def lower_state(level, Ld, outlet, re):
     coarse = Channel("coarse", Ld=Ld)
     ch = Channel(level, Ld=Ld)
     par = make_parameters(re=re, c_lambda=C_LAMBDA, outlet=outlet)
-    U = coarse.steady(par, branch="lower").U
+    U = coarse.with_parameters(par).steady(branch="lower").U
     return ch, par, solve_steady(ch.model, par, transfer_state(coarse.model, ch.model, U)).x
 
 

@@ -34,7 +34,7 @@ sys.path.insert(0, ROOT)
 
 import numpy as np  # noqa: E402
 
-from bifurc.channel import Channel  # noqa: E402
+from bifurc import Channel  # noqa: E402
 from bifurc.params import make_parameters  # noqa: E402
 from bifurc.resolution import relocate_hopf  # noqa: E402
 from channel.steady import solve_steady  # noqa: E402

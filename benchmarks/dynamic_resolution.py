@@ -32,7 +32,7 @@ sys.path.insert(0, ROOT)
 import numpy as np  # noqa: E402
 
 from bifurc.accuracy import Meter, lu_seconds  # noqa: E402
-from bifurc.channel import Channel  # noqa: E402
+from bifurc import Channel  # noqa: E402
 from bifurc.crossings import hopf_newton, lyapunov_data  # noqa: E402
 from bifurc.params import make_parameters  # noqa: E402
 from bifurc.problem import ChannelProblem  # noqa: E402
@@ -69,7 +69,7 @@ def parent_state(parent, mode, channel):
     if parent == "coarse":
         re, omega = FINE_HOPF[mode]
         coarse = Channel("coarse")
-        U = coarse.steady(make_parameters(re=re, c_lambda=C_LAMBDA), branch="lower").U
+        U = coarse.with_parameters(make_parameters(re=re, c_lambda=C_LAMBDA)).steady(branch="lower").U
         return transfer_state(coarse.model, channel.model, U), re, omega
     data = np.load(_cache(parent, mode))
     src = Channel("fine", counts=tuple(int(c) for c in data["counts"]))

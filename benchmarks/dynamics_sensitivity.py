@@ -35,7 +35,7 @@ import time
 
 import numpy as np
 
-from bifurc.channel import Channel
+from bifurc import Channel
 from bifurc.params import make_parameters
 from bifurc.problem import ChannelProblem
 from bifurc.reach import steady_at

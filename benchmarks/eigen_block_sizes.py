@@ -43,7 +43,7 @@ def full_lu(J):
 
 
 def main(argv):
-    from bifurc.channel import Channel
+    from bifurc import Channel
     from solvers import linear
     from solvers.eigen_block import block_band
     state_dir = None

@@ -95,7 +95,7 @@ def block_disc(A, M, sigma, r_needed, b=8, max_dim=400, tol=1e-10, seed=0):
 
 
 def main():
-    from bifurc.channel import Channel
+    from bifurc import Channel
     from bifurc.params import make_parameters
     from bifurc.problem import ChannelProblem
     from bifurc.stability import AXIS_STRIP, spectrum
@@ -103,7 +103,7 @@ def main():
     shifts = [complex(s) for s in (sys.argv[2] if len(sys.argv) > 2 else "0.75j,2.25j").split(",")]
     tol = float(sys.argv[3]) if len(sys.argv) > 3 else 1e-10
     ch, par = Channel(level), make_parameters(re=210.0, c_lambda=1600.0)
-    U = ch.steady(par, branch="lower").U
+    U = ch.with_parameters(par).steady(branch="lower").U
     A = (-ch.model.jacobian(U, None, par)).tocsr()
     M = ch.model.mass(U, par).tocsr()
     linear.forget_analyses()                            # "full": with its symbolic analysis

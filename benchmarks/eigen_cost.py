@@ -69,7 +69,7 @@ def state(channel, cl, re, state_dir):
     path = os.path.join(state_dir, f"state_{channel.level}_{int(cl)}_{int(re)}.npz") if state_dir else None
     if path and os.path.exists(path):
         return np.load(path)["U"], par
-    st = channel.steady(par, branch="lower")
+    st = channel.with_parameters(par).steady(branch="lower")
     if path:
         os.makedirs(state_dir, exist_ok=True)
         np.savez(path, U=st.U, re=re, c_lambda=cl)
@@ -121,7 +121,7 @@ def missing(reference, found):
 
 
 def run_strategy(name, problem, U, p, neighbour):
-    """(seconds, Spectrum, counts) of one stability solve by strategy `name`."""
+    """(seconds, EigenSolve, counts) of one stability solve by strategy `name`."""
     from bifurc.stability import DEFAULT_BAND, DEFAULT_STRATEGY, STRATEGIES, SpectrumCache, spectrum
     from solvers import linear
     if name == "before":
@@ -149,7 +149,7 @@ def run_strategy(name, problem, U, p, neighbour):
 
 
 def measure(level, states, strategies, state_dir):
-    from bifurc.channel import Channel
+    from bifurc import Channel
     from bifurc.problem import ChannelProblem
     from solvers import linear
     from channel.steady import solve_steady

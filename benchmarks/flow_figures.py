@@ -12,7 +12,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from bifurc import flow  # noqa: E402
-from bifurc.channel import Channel  # noqa: E402
+from bifurc import Channel  # noqa: E402
 from bifurc.params import make_parameters  # noqa: E402
 from bifurc.problem import ChannelProblem  # noqa: E402
 from bifurc.stability import spectrum  # noqa: E402
@@ -22,7 +22,7 @@ def main(out):
     os.makedirs(out, exist_ok=True)
     ch = Channel("coarse")
     par = make_parameters(re=205.0, c_lambda=1600.0)
-    st = ch.steady(par, branch="lower")
+    st = ch.with_parameters(par).steady(branch="lower")
     flow.plot_flow(ch, st.U, os.path.join(out, "flow_steady.png"),
                    title="coarse, c_lambda 1600, Re 205, lower branch")
     sp = spectrum(ChannelProblem(ch, par), st.U, par.re, band=(3.0, 4))

@@ -12,7 +12,7 @@ import numpy as np
 
 from bifurc.accuracy import richardson
 from bifurc.branches import trace_branch
-from bifurc.channel import Channel
+from bifurc import Channel
 from bifurc.params import make_parameters
 
 

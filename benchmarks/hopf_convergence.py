@@ -25,7 +25,7 @@ import time
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from bifurc.branches import branch_summary, trace_branch  # noqa: E402
-from bifurc.channel import Channel  # noqa: E402
+from bifurc import Channel  # noqa: E402
 from bifurc.params import make_parameters  # noqa: E402
 
 STABILITY = {"nev": 6, "band": (4.0, 5), "backend": "slepc"}

@@ -14,7 +14,7 @@ import time
 
 import numpy as np
 
-from bifurc.channel import Channel
+from bifurc import Channel
 from bifurc.curves import ChannelTwoParameters, curve_parameters
 from bifurc.params import make_parameters
 from bifurc.reach import steady_at

@@ -30,13 +30,13 @@ def best_of(fn, n=3):
 
 
 def measure(level):
-    from bifurc.channel import Channel
+    from bifurc import Channel
     from bifurc.params import make_parameters
     from solvers import linear
     ch = Channel(level)
     model = ch.model
     par = make_parameters(re=200.0, c_lambda=1600.0)
-    U = ch.steady(par).U
+    U = ch.with_parameters(par).steady().U
     U = U + 1e-6 * np.random.default_rng(0).standard_normal(U.size)   # not exactly converged
     linear.forget_analyses()
     J = model.jacobian(U, None, par)

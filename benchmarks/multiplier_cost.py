@@ -23,7 +23,7 @@ sys.path.insert(0, ROOT)
 import numpy as np  # noqa: E402
 import scipy.sparse.linalg as spla  # noqa: E402
 
-from bifurc.channel import Channel  # noqa: E402
+from bifurc import Channel  # noqa: E402
 from bifurc.orbits import ChannelOrbitProblem, measure_lu  # noqa: E402
 from bifurc.params import parameters_from_info  # noqa: E402
 from solvers.orbits import Trajectory, arnoldi_start  # noqa: E402

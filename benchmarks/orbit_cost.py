@@ -51,7 +51,7 @@ def lu_times(problem, U, p, N, T):
 
 
 def main(path, index=None, periods=3):
-    from bifurc.channel import Channel
+    from bifurc import Channel
     from bifurc.cycles import ChannelDAE, oscillation
     from bifurc.orbits import ChannelOrbitProblem, steady_near
     from bifurc.params import parameters_from_info

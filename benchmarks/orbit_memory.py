@@ -22,14 +22,14 @@ sys.path.insert(0, ROOT)
 import numpy as np  # noqa: E402
 import scipy.sparse.linalg as spla  # noqa: E402
 
-from bifurc.channel import Channel  # noqa: E402
+from bifurc import Channel  # noqa: E402
 from bifurc.params import make_parameters  # noqa: E402
 
 
 def factor_size(level, re, T, N):
     ch = Channel(level)
     par = make_parameters(re=re, c_lambda=100.0)
-    U = ch.steady(par, branch="lower").U
+    U = ch.with_parameters(par).steady(branch="lower").U
     J, B = ch.model.jacobian(U, np.zeros_like(U), par), ch.model.mass(U, par)
     A = (J + 1.5 * (N / T) * B).tocsc()
     t0 = time.perf_counter()

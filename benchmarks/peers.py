@@ -311,14 +311,14 @@ def channel(level):
     """Before and after engines on the channel, same model code, one process."""
     import continuation as after
     from bifurc.branches import continuation_parameters, trace_branch
-    from bifurc.channel import Channel
+    from bifurc import Channel
     from bifurc.params import make_parameters
     from bifurc.problem import ChannelProblem
     from solvers import linear
     before = load_before()
     ch = Channel(level)
     par = make_parameters(re=190.0, c_lambda=1600.0)
-    start = ch.steady(par)
+    start = ch.with_parameters(par).steady()
     J = ch.model.jacobian(start.U, None, start.par)
     linear.factorize(J)
     t = time.perf_counter()

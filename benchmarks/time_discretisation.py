@@ -34,7 +34,7 @@ import time
 
 import numpy as np
 
-from bifurc.channel import Channel
+from bifurc import Channel
 from bifurc.cycles import ChannelDAE
 from bifurc.params import make_parameters
 from bifurc.problem import ChannelProblem

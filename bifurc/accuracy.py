@@ -51,7 +51,7 @@ from solvers.orbit_family import normalised_eigenvector
 from solvers.orbits import solve_orbit
 
 from .branches import trace_branch
-from .channel import Channel
+from .channel import ChannelModel, steady_state
 from .orbits import ChannelOrbitProblem
 from .params import make_parameters
 from .resolution import relocate_hopf
@@ -181,7 +181,7 @@ def _rung_row(channel, scale, meter, lu, h=None):
 
 def fold_rung(scale):
     """(row, (upper, lower)): the two limit points of c_lambda = 1600 on coarse*scale."""
-    ch = Channel("coarse", scale=scale)
+    ch = ChannelModel("coarse", scale=scale)
     start, stop, ds = FOLD_TRACE
     par = make_parameters(re=start, c_lambda=FOLD_C_LAMBDA)
     with Meter() as m:
@@ -196,10 +196,10 @@ def fold_rung(scale):
 
 def p0_rung(scale):
     """(row, p_upstream) of the steady state at c_lambda = 1600, Re = 100 on coarse*scale."""
-    ch = Channel("coarse", scale=scale)
+    ch = ChannelModel("coarse", scale=scale)
     par = make_parameters(re=P0_RE, c_lambda=P0_C_LAMBDA)
     with Meter() as m:
-        st = ch.steady(par)
+        st = steady_state(ch, par)
     return _rung_row(ch, scale, m, lu_seconds(ch, st.U, par)), float(st.observables["p_upstream"])
 
 
@@ -211,10 +211,10 @@ def hopf_rung(scale, re_guess, omega_guess, family="dynamic"):
     no eigenvalue near i omega_guess, a Newton failure or a jump)."""
     if family not in ("dynamic", "coarse"):
         raise ValueError(f"family must be dynamic or coarse (got {family!r})")
-    ch = Channel(counts=dynamic_counts(scale)) if family == "dynamic" else Channel("coarse", scale=scale)
+    ch = ChannelModel(counts=dynamic_counts(scale)) if family == "dynamic" else ChannelModel("coarse", scale=scale)
     par = make_parameters(re=re_guess, c_lambda=HOPF_C_LAMBDA)
     with Meter() as m:
-        U = ch.steady(par, branch="lower").U
+        U = steady_state(ch, par, branch="lower").U
         hopf = relocate_hopf(ch, par, U, re_guess, omega_guess)
     h = 1.0 / scale if family == "dynamic" else None
     return _rung_row(ch, scale, m, lu_seconds(ch, U, par), h), hopf
@@ -224,7 +224,7 @@ def period_ladder(scale, hopf, steps, amplitude=PERIOD_AMPLITUDE, tol=1e-8, log=
     """Yields (row, (T, Re)) for each N in steps: the cycle of amplitude `amplitude` along the
     Hopf eigenvector (Re free) on coarse*scale, each one started from the previous; log(line)
     after every residual evaluation of the orbit Newton."""
-    ch = Channel("coarse", scale=scale)
+    ch = ChannelModel("coarse", scale=scale)
     par = make_parameters(re=hopf["re"], c_lambda=HOPF_C_LAMBDA)
     problem = ChannelOrbitProblem(ch, par)
     u, phi = np.asarray(hopf["u"], float), normalised_eigenvector(hopf["phi"])

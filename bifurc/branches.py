@@ -14,7 +14,7 @@ import numpy as np
 from channel.steady import solve_steady
 from continuation import Branch, ContinuationParameters, continuation
 
-from .channel import channel_of
+from .channel import channel_of, steady_state
 from .crossings import CrossingMonitor
 from .params import (BRANCH_NAMES, ParameterError, check_finite, check_positive, check_re,
                      parameters_from_info)
@@ -96,7 +96,7 @@ def trace_branch(channel, par, re_start, re_stop, ds=0.5, out=None, resume=None,
         stability = meta.get("stability")
     else:
         check_range(param, re_start, re_stop)
-        start = channel.steady(par.replace(**{param: float(re_start)}), log=log, branch=branch)
+        start = steady_state(channel, par.replace(**{param: float(re_start)}), log=log, branch=branch)
         problem = branch_problem(channel, start.par, param)
     events = ()
     save_path = resume if resume is not None else out

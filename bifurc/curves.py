@@ -13,11 +13,13 @@ import time
 
 import numpy as np
 
-from continuation import (Branch, ContinuationParameters, continuation, double_hopf_points,
-                          fold_curve, hopf_curve)
-from continuation.branch import goes_on
+from continuation import ContinuationParameters, continuation, double_hopf_points, fold_curve, hopf_curve
 from continuation.codim2 import saved_curve
+
 from solvers.eigen import eigs_near
+
+from .curve_checkpoints import (checkpoint_paths, curve_seconds, failed_curve, finished_curve,
+                                resume_point, saved_plan)
 
 from .branches import continuation_parameters, steady_on_branch, trace_branch
 from .crossings import CrossingMonitor
@@ -179,68 +181,6 @@ def _special_rows(branch, curve_index):
     return rows
 
 
-def checkpoint_paths(stem):
-    """Files of a checkpointed curve run: the one-parameter trace and curve i (Branch npz)."""
-    return f"{stem}_trace.npz", (lambda i: f"{stem}_{i}.npz")
-
-
-def _finished(path):
-    if path is None or not os.path.exists(path):
-        return None
-    branch = Branch.load(path)
-    # "running": the process was killed between two points (SIGKILL, the machine gone), so
-    # the curve goes on like an interrupted one; every other reason is a finished curve
-    return False if goes_on(branch.stop_reason) else branch
-
-
-def _curve_seconds(curves, points):
-    """The curves' wall time over every run that worked on them (the engine's wall_time
-    statistics, carried across resumes), in all and per point; "seconds" is this run's."""
-    total = float(sum(b.statistics.get("wall_time", 0.0) for b in curves))
-    return {"curve_seconds": total, "seconds_per_point": total / max(points, 1)}
-
-
-def _saved_plan(path, done, max_steps):
-    """How a saved curve (done: _finished(path), False or a Branch) goes on under the budget
-    `max_steps`: (branch, params). branch is the curve as it stays, or None when it goes on,
-    with params (None: its saved settings; else those with the new budget). A curve stopped by
-    its old budget goes on when the new one is larger. A budget at or below an interrupted
-    curve's points ends it where it is, without another step (a crawling curve, say)."""
-    branch = done if done else saved_curve(path)     # with its LU count
-    saved = ContinuationParameters.from_dict(branch.settings["parameters"])
-    if max_steps is None or int(max_steps) == saved.max_steps:
-        return (None if done is False else done), None
-    more = saved.replace(max_steps=int(max_steps), save_path=os.fspath(path))
-    points = branch.statistics["accepted_steps"]
-    if int(max_steps) > points and (done is False or branch.stop_reason.startswith("max_steps")):
-        return None, more
-    if done is False:
-        branch.stop_reason = f"max_steps = {int(max_steps)} reached (a budget set on resume)"
-        branch.settings["parameters"] = more.to_dict()
-        branch.save(path)
-    return branch, None
-
-
-def _failed(path, exc, log):
-    """The saved part of a curve whose run raised `exc` (not an interrupt), marked failed so
-    that a resumed run does not try it again; re-raises when nothing was saved."""
-    if path is None or not os.path.exists(path):
-        raise exc
-    branch = saved_curve(path)         # with its LU count, which the summary adds up
-    branch.stop_reason = f"failed: {type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
-    branch.save(path)
-    if log:
-        log(f"curve {path}: {branch.stop_reason}")
-    return branch
-
-
-def _resume_point(path, n):
-    """(u, p1, p2, extra) of the last accepted point of a saved curve of n-dof states."""
-    b = Branch.load(path)
-    x, p2 = np.asarray(b.resume["u"]), float(b.resume["p"])
-    return x[:n], float(x[n]), p2, x[n + 1:]
-
-
 def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=195.0,
                           re_stop=215.0, ds=20.0, max_steps=400, callback=None, log=None,
                           trace_ds=0.5, checkpoint=None, stop_at_cusp=False):
@@ -283,24 +223,24 @@ def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=
     while remaining:
         fold = remaining.pop(0)
         path = curve_path(len(curves))
-        done = _finished(path)
+        done = finished_curve(path)
         common = dict(null_vector=fold.data.get("null_vector"),
                       adjoint_vector=fold.data.get("adjoint_vector"), p1_weight=re_weight,
                       state_weight=state_weight, spectrum=False, callback=callback,
                       stop_after=("cusp",) if stop_at_cusp else ())
         begun = done is not None
         if begun:
-            done, budget = _saved_plan(path, done, max_steps)
+            done, budget = saved_plan(path, done, max_steps)
         if done:
             branch = done
         elif begun:                          # a saved curve goes on from its file,
             # with the borders saved beside it (continuation.codim2.borders_path)
-            u, re, c, _ = _resume_point(path, fold.state.size)
+            u, re, c, _ = resume_point(path, fold.state.size)
             branch, _ = fold_curve(problem, u, re, c, budget, resume=path, **common)
         else:
             prm = curve_parameters(lo_bound, hi_bound, direction, ds, max_steps, None, path)
             branch, _ = fold_curve(problem, fold.state, fold.param, float(c_lambda_start), prm,
-                                   **common)
+                                   metadata=curve_metadata(problem, "fold"), **common)
         curves.append(branch)
         if stop_at_cusp:
             break
@@ -323,8 +263,47 @@ def fold_curve_of_channel(channel, par, c_lambda_start, c_lambda_stop, re_start=
     return {"folds": [f.param for f in folds], "trace": trace, "curves": curves,
             "weights": {"state": state_weight, "re": re_weight}, "fold_check": fold_check,
             "special_points": specials, "accepted_points": points, "lu": lus,
-            "lu_per_point": lus / max(points, 1), **_curve_seconds(curves, points),
+            "lu_per_point": lus / max(points, 1), **curve_seconds(curves, points),
             "seconds": time.perf_counter() - t0}
+
+
+def curve_metadata(problem, kind):
+    """The problem record of a curve file (bifurc.results.Curve, bifurc.load)."""
+    ch = problem.channel
+    return {"result": "curve", "type": kind, "mesh": ch.level, "channel": ch.spec,
+            "params": ch.params_info(problem.base), "parameter": "c_lambda"}
+
+
+def neutral_curve_from(problem, u, re, c_lambda, omega, lo, hi, direction, re_max=1000.0, ds=5.0,
+                       max_steps=300, zero_hopf=None, lyapunov=False, callback=None, log=None,
+                       path=None, resume=None):
+    """The neutral curve of `problem` (ChannelTwoParameters) through the Hopf point (u, re,
+    omega) at c_lambda, one way (direction +1/-1) across [lo, hi] while Re <= re_max; saved
+    after every point at `path` if given.  resume: the settings of a saved curve that goes on
+    from `path` (None: the saved ones), with the point (u, re, c_lambda, omega) its last.
+    zero_hopf: None, or NearAxisSpectrum options (the zero-Hopf event).  A numerical failure
+    ends the curve where it is (failed_curve: its saved points are kept)."""
+    spectrum = False if zero_hopf is None else NearAxisSpectrum(**zero_hopf)
+    weights = dict(p1_weight=1.0, omega_weight=1e4, state_weight=1e4, spectrum=spectrum,
+                   callback=callback, lyapunov=lyapunov)
+    try:
+        if path is not None and os.path.exists(path):
+            branch, _ = hopf_curve(problem, u, re, c_lambda, float(np.ravel(omega)[0]), resume,
+                                   resume=path, **weights)
+        else:
+            # every state kept (one state per point, small beside an LU): where two curves
+            # cross, the double-Hopf Newton starts from interpolated ones
+            prm = curve_parameters(lo, hi, direction, ds, max_steps, (1e-3, re_max), path,
+                                   store_states="all")
+            branch, _ = hopf_curve(problem, u, re, c_lambda, omega, prm,
+                                   metadata=curve_metadata(problem, "hopf"), **weights)
+    except Exception as exc:             # a numerical failure ends this curve only
+        branch = failed_curve(path, exc, log)
+    if spectrum:                             # the zero-Hopf test's share of the LUs
+        branch.statistics.update(spectrum_calls=spectrum.calls,
+                                 spectrum_factorizations=spectrum.factorizations,
+                                 spectrum_solves=spectrum.solves, spectrum_seconds=spectrum.seconds)
+    return branch
 
 
 def double_hopf_rows(problem, curves, log=None):
@@ -394,7 +373,7 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
     t0 = time.perf_counter()
     base = par.replace(c_lambda=float(c_lambda), re=float(re_start))
     trace_path, curve_path = checkpoint_paths(checkpoint) if checkpoint else (None, lambda i: None)
-    trace = _finished(trace_path)
+    trace = finished_curve(trace_path)
     if not trace:
         u0 = steady_on_branch(channel, base, label, log=log) if u0 is None else np.asarray(u0, float)
         one = ChannelProblem(channel, base, energy=False)
@@ -417,7 +396,7 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
                              f"(got {only!r})")
     for h, direction in planned:
         path = curve_path(len(curves))
-        done = _finished(path)
+        done = finished_curve(path)
         if only is not None and len(curves) != only:
             if done is None:
                 if len(curves) < only:
@@ -426,33 +405,20 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
                 continue
             curves.append(done or saved_curve(path))
             continue
-        spectrum = False if zero_hopf is None else NearAxisSpectrum(**zero_hopf)
-        weights = dict(p1_weight=1.0, omega_weight=1e4, state_weight=1e4, spectrum=spectrum,
-                       callback=callback, lyapunov=lyapunov)
         begun = done is not None
         if begun:
-            done, budget = _saved_plan(path, done, max_steps)
-        try:
-            if done:
-                branch = done
-            elif begun:                      # a saved curve goes on from its file
-                u, re, c, extra = _resume_point(path, h.state.size)
-                branch, _ = hopf_curve(problem, u, re, c, float(extra[0]), budget,
-                                       resume=path, **weights)
-            else:
-                # every state kept (one state per point, small beside an LU): where
-                # two curves cross, the double-Hopf Newton starts from interpolated ones
-                prm = curve_parameters(lo, hi, direction, ds, max_steps, (1e-3, re_max),
-                                        path, store_states="all")
-                branch, _ = hopf_curve(problem, h.state, h.param, float(c_lambda),
-                                       abs(h.data["omega"]), prm, **weights)
-        except Exception as exc:             # a numerical failure ends this curve only
-            branch = _failed(path, exc, log)
-        if spectrum:                             # the zero-Hopf test's share of the LUs
-            branch.statistics.update(spectrum_calls=spectrum.calls,
-                                     spectrum_factorizations=spectrum.factorizations,
-                                     spectrum_solves=spectrum.solves,
-                                     spectrum_seconds=spectrum.seconds)
+            done, budget = saved_plan(path, done, max_steps)
+        if done:
+            branch = done
+        elif begun:                      # a saved curve goes on from its file
+            branch = neutral_curve_from(problem, *resume_point(path, h.state.size), lo, hi, direction,
+                                        zero_hopf=zero_hopf, lyapunov=lyapunov, callback=callback,
+                                        log=log, path=path, resume=budget)
+        else:
+            branch = neutral_curve_from(problem, h.state, h.param, float(c_lambda), abs(h.data["omega"]),
+                                        lo, hi, direction, re_max=re_max, ds=ds, max_steps=max_steps,
+                                        zero_hopf=zero_hopf, lyapunov=lyapunov, callback=callback,
+                                        log=log, path=path)
         curves.append(branch)
     points = sum(b.statistics["accepted_steps"] for b in curves)
     lus = sum(b.statistics["lu_factorizations"] for b in curves)
@@ -461,4 +427,4 @@ def neutral_curves(channel, par, c_lambda, re_start, re_stop, label="lower",
     return {"hopf": [(h.param, abs(h.data["omega"])) for h in hopfs], "trace": trace,
             "curves": curves, "special_points": specials,
             "accepted_points": points, "lu": lus, "lu_per_point": lus / max(points, 1),
-            **_curve_seconds(curves, points), "seconds": time.perf_counter() - t0}
+            **curve_seconds(curves, points), "seconds": time.perf_counter() - t0}

@@ -12,19 +12,10 @@ matplotlib is imported only when a figure is drawn (the command line loads this 
 """
 from __future__ import annotations
 
-import json
 import os
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
-
-from continuation import Branch
-from solvers.orbits import period_map
-
-from .channel import channel_of
-from .orbits import ChannelOrbitProblem
-from .params import parameters_from_info
-from .storage import load_state
 
 DEFAULT_X_RANGE = (-2.0, 12.0)      # the collapsible segment 0 <= x <= 5 and what follows it
 
@@ -226,61 +217,3 @@ def to_vtk(channel, U, path, mode=None, omega=None, frames=24, amplitude=0.02, t
     if times is not None:
         return write_series(channel, list(U), list(times), path)
     return write_vtu(channel, U, path)
-
-
-def file_state(path, index=None):
-    """(channel, state U, parameters, what it is, series) of a state-bearing file of bifurc,
-    for pictures of its flow.  series() gives (states, times) of a time-dependent result
-    (an orbit: its period recomputed by the period map from the stored U0, T, Re and N
-    steps) or is None.  Files:
-      state file (`bifurc steady --out`, a path's last state): its state;
-      branch file: the stored state of point `index` (default: the last stored one);
-      orbit file (`bifurc orbit --out`): orbit `index` (default 0), its initial state;
-      cycle checkpoint (`bifurc cycle --out`): the last state.
-    ValueError naming what is missing for any other file or index."""
-
-
-    path = os.fspath(path)
-    if os.path.exists(f"{path}.meta.json"):
-        with open(f"{path}.meta.json") as f:
-            meta = json.load(f)
-        par = parameters_from_info(meta["params"])
-        with np.load(path, allow_pickle=False) as z:
-            U, t = np.array(z["Us"][-1]), float(z["ts"][-1])
-        return channel_of(meta, par), U, par, f"cycle state at t = {t:.6g}", None
-    with np.load(path, allow_pickle=False) as z:
-        files = set(z.files)
-        kind = str(z["kind"]) if "kind" in files else None
-    if files >= {"U", "info"}:
-        U, info = load_state(path)
-        par = parameters_from_info(info["params"])
-        return channel_of(info, par), U, par, info.get("what", "steady state"), None
-    if kind == "orbit":
-        with np.load(path, allow_pickle=False) as z:
-            meta, U0s, Ts, ps = json.loads(str(z["meta"])), z["U0"], z["T"], z["p"]
-        k = 0 if index is None else int(index)
-        if not 0 <= k < len(Ts):
-            raise ValueError(f"index must be in [0, {len(Ts) - 1}] for the orbits of {path} (got {index})")
-        par = parameters_from_info(meta["params"]).replace(re=float(ps[k]))
-        ch = channel_of(meta, par)
-
-        def series():
-            traj = period_map(ChannelOrbitProblem(ch, par), U0s[k], float(Ts[k]), float(ps[k]), int(meta["steps"]))
-            states, times = list(traj.states), list(traj.times)
-            traj.release()
-            return states, times
-        return ch, np.array(U0s[k]), par, f"orbit {k} at Re = {ps[k]:.6g}, T = {Ts[k]:.6g}", series
-    branch = Branch.load(path)
-    meta = branch.settings["metadata"]
-    par = parameters_from_info(meta["params"])
-    stored = sorted(branch.states)
-    if not stored:
-        raise ValueError(f"{path} holds no states (traced with --store none); trace it with "
-                         f"--store special or all")
-    k = stored[-1] if index is None else int(index)
-    if k not in branch.states:
-        raise ValueError(f"point {index} of {path} has no stored state; points with states: "
-                         f"{', '.join(map(str, stored[:20]))}{' ...' if len(stored) > 20 else ''}")
-    name = meta.get("parameter", "re")
-    par = par.replace(**{name: float(branch.params[k])})
-    return channel_of(meta, par), np.array(branch.states[k]), par, f"branch point {k} ({name} = {branch.params[k]:.6g})", None

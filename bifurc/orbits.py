@@ -65,7 +65,7 @@ class ChannelOrbitProblem:
 
 
 def hopf_point_from_spectrum(U, p, sp, omega=None):
-    """HopfPoint from a steady state near a Hopf point and its Spectrum (bifurc.stability):
+    """HopfPoint from a steady state near a Hopf point and its EigenSolve (bifurc.stability):
     the complex eigenvalue (Im > 0) with the largest real part, or with omega (> 0) the one
     whose imaginary part is nearest omega (within 10 %, else ValueError), and its eigenvector.
     The state need not be exactly at the Hopf point: cycle_from_hopf solves for p."""
@@ -317,6 +317,7 @@ def save_orbits(path, channel, rows, series, U0s, steady_walls, meta):
                      l=np.linspace(0, channel.cmesh.L, WALL_SAMPLES), U0=np.array(U0s),
                      steady_p_mid=[r["steady_p_mid"] for r in rows], meta=json.dumps(json_ready(meta)),
                      **{k: np.array([s[k] for s in series]) for k in TRACE_KEYS})
+    return path
 
 
 def family_checkpoint_path(out):

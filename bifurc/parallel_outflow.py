@@ -9,6 +9,7 @@ from continuation import continuation
 from solvers.newton import newton
 
 from .branches import continuation_parameters
+from .channel import steady_state
 from .params import make_parameters
 from .problem import ChannelProblem
 
@@ -51,6 +52,6 @@ class ParallelOutflow(ChannelProblem):
 def parallel_outflow_folds(channel, re0=201.0, re1=202.8):
     par = make_parameters(re=re0, outlet="traction-free")
     pb = ParallelOutflow(channel, par)
-    U = newton(lambda x: pb.residual(x, re0), lambda x: pb.jacobian(x, re0), channel.steady(par).U).x
+    U = newton(lambda x: pb.residual(x, re0), lambda x: pb.jacobian(x, re0), steady_state(channel, par).U).x
     b = continuation(pb, U, re0, continuation_parameters(re0, re1, 0.3))
     return sorted(s.param for s in b.folds)

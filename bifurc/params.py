@@ -131,3 +131,18 @@ def check_positive(name, value):
 
 def check_finite(name, value):
     return _finite(name, value)
+
+
+def check_band(band):
+    """The eigenvalue band (omega_max, n): the band 0 <= Im mu <= omega_max searched, n the
+    targets of the strict solve; 0 <= omega_max < 1e6, n in [1, 50] (>= 2 if omega_max > 0)."""
+    try:
+        w, n = band
+        w, n = float(w), int(n)
+    except (TypeError, ValueError):
+        raise ParameterError(f"band must be (omega_max, n_targets), e.g. (1.5, 3) (got {band!r})") from None
+    if not (0 <= w < 1e6 and 1 <= n <= 50) or (w > 0 and n < 2):
+        raise ParameterError(f"band needs 0 <= omega_max < 1e6 and n_targets in [1, 50] (>= 2 if "
+                             f"omega_max > 0); got {band!r}")
+    return (w, n)
+

@@ -1,16 +1,38 @@
 """Figures (matplotlib).  No backend is forced here: the command line selects Agg (files
-only, bifurc.cli.main), a notebook keeps its inline backend."""
+only, bifurc.cli.main), a notebook keeps its inline backend.  Every figure function takes
+`path`: given, the figure is written there and closed (the path is returned); None, the
+figure is returned (a notebook shows it)."""
 from __future__ import annotations
 
-import matplotlib.pyplot as plt
+import json
+
 import numpy as np
 
 from channel.observables import wall_shape
-from continuation import Branch
 
 from .branches import branch_labels
 from .cycles import WALL_SAMPLES, oscillation
 from .params import BRANCH_NAMES
+
+
+def pyplot():
+    """matplotlib.pyplot, imported when a figure is drawn (every command loads this module)."""
+    import matplotlib.pyplot as plt
+    return plt
+
+
+def subplots(*args, **kwargs):
+    return pyplot().subplots(*args, **kwargs)
+
+
+def finish(fig, path, dpi=120):
+    """Write and close `fig` at `path` (returned), or return `fig` when path is None."""
+    fig.tight_layout()
+    if path is None:
+        return fig
+    fig.savefig(path, dpi=dpi)
+    pyplot().close(fig)
+    return path
 
 
 def wall_of(ch, U):
@@ -24,8 +46,8 @@ def wall_of(ch, U):
     return l, xb, yb, xp[order], p[order]
 
 
-def plot_steady_states(ch, states, path):
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+def plot_steady_states(ch, states, path=None):
+    fig, (ax1, ax2) = subplots(2, 1, figsize=(7, 6), sharex=True)
     for st in states:
         l, xb, yb, lp, pw = wall_of(ch, st.U)
         label = f"Re = {st.par.re:g}"
@@ -37,9 +59,7 @@ def plot_steady_states(ch, states, path):
     ax2.set_xlabel("x (wall) / material coordinate l (pressure)")
     ax1.legend(fontsize=8)
     ax1.set_title(f"steady states, c_lambda = {states[0].par.c_lambda:g}, mesh {ch.level}")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    return finish(fig, path)
 
 
 def branch_curve(branch):
@@ -59,11 +79,11 @@ def branch_curve(branch):
     return re, obs, np.array([r[3] for r in rows])
 
 
-def plot_branch(branch, path, title=None):
+def plot_branch(branch, path=None, title=None):
     """Bifurcation diagram: y_min, y_max and p_mid against Re; line style by steady branch
     (upper solid, intermediate dashed, lower dash-dotted); folds (and Hopf points) marked."""
     re, obs, labels = branch_curve(branch)
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 7), sharex=True)
+    fig, (ax1, ax2) = subplots(2, 1, figsize=(7, 7), sharex=True)
     styles = {"upper": "-", "intermediate": "--", "lower": "-."}
     colors = {"y_max": "C0", "y_min": "C1", "p_mid": "C2"}
     for name in BRANCH_NAMES:
@@ -105,22 +125,16 @@ def plot_branch(branch, path, title=None):
         p = meta["params"]
         title = f"c_lambda = {p['c_lambda']:g}, p_e = {p['p_e']:g}, law {p['law']}, mesh {meta['mesh']}"
     ax1.set_title(title or "steady branch")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return finish(fig, path)
 
 
-def plot_cycle(path, out):
-    """Figure of an unsteady run: time traces of p_mid, y_min, y_max; the phase portrait of
-    the wall pressures at the two ends of the beam; wall perturbations y_b(l, t) - y_b0(l)
-    at eight instants of the last full period (or of the run, if no period completed)."""
-    import json
-    meta = json.loads(open(f"{path}.meta.json").read())
-    with np.load(path, allow_pickle=False) as f:
-        s = {k.split(":", 1)[1]: f[k] for k in f.files if k.startswith("series:")}
+def plot_cycle(s, meta, path=None):
+    """Figure of an unsteady run (its series s and settings meta, bifurc.cycles.run_cycle):
+    time traces of p_mid, y_min, y_max; the phase portrait of the wall pressures at the two
+    ends of the beam; wall perturbations y_b(l, t) - y_b0(l) at eight instants of the last
+    full period (or of the run, if no period completed)."""
     t = s["t"]
-    fig, ax = plt.subplots(2, 2, figsize=(11, 7))
+    fig, ax = subplots(2, 2, figsize=(11, 7))
     ax[0, 0].plot(t, s["p_mid"], lw=0.8)
     ax[0, 0].axhline(meta["steady"]["observables"]["p_mid"], color="k", ls=":", lw=0.8, label="steady")
     ax[0, 0].set_xlabel("t"); ax[0, 0].set_ylabel("p_mid"); ax[0, 0].legend(fontsize=7)
@@ -141,10 +155,7 @@ def plot_cycle(path, out):
     p = meta["params"]
     fig.suptitle(f"Re = {p['re']:g}, c_lambda = {p['c_lambda']:g}, {meta['branch']} branch, "
                  f"start {meta['start']}, dt = {meta['dt']:g}, mesh {meta['mesh']}")
-    fig.tight_layout()
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
+    return finish(fig, path)
 
 
 def _monotone_pieces(c, re):
@@ -202,14 +213,14 @@ def _shade_unstable(ax, summaries):
     ax.set_xlim(lo_x, hi_x)
 
 
-def plot_curves(summary, path, title=None):
+def plot_curves(summary, path=None, title=None):
     """The Re-c_lambda plane of a curves file (bifurc foldcurve / neutral JSON, or a list of
     them): fold curves with the region of three steady states (between two fold curves)
     shaded, neutral curves with the side where the branch is unstable hatched (curves
     through a Hopf point where a stable branch loses stability), codimension-2 points marked. c_lambda on a log axis when it
     spans more than a decade."""
     summaries = summary if isinstance(summary, list) else [summary]
-    fig, ax = plt.subplots(figsize=(7, 5))
+    fig, ax = subplots(figsize=(7, 5))
     pieces, c_all, marked = [], [], set()
     colours = {"fold": "C0", "hopf": "C3"}
     for s in summaries:
@@ -246,10 +257,7 @@ def plot_curves(summary, path, title=None):
                                                  f"p_e = {args['p_e']:g}" if "mesh" in args else ""))
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, loc="best")
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return finish(fig, path)
 
 
 def orbit_figure(data):
@@ -260,8 +268,8 @@ def orbit_figure(data):
     in the unit disc.  Returns the figure (axes titled "p_mid", "beam-end pressures", "phase
     portrait", "wall snapshots", "multipliers")."""
     p, T, t = data["p"], data["T"], data["t"]
-    colours = plt.cm.viridis(np.linspace(0, 0.9, len(p)))
-    fig, ax = plt.subplots(2, 3, figsize=(14, 8))
+    colours = pyplot().cm.viridis(np.linspace(0, 0.9, len(p)))
+    fig, ax = subplots(2, 3, figsize=(14, 8))
     a = ax[0, 0]
     for i in range(len(p)):
         a.plot(t[i] / T[i], data["p_mid"][i], color=colours[i], lw=0.9, label=f"Re = {p[i]:.3f}")
@@ -301,19 +309,8 @@ def orbit_figure(data):
     return fig
 
 
-def is_orbit_file(path):
-    """True for an npz written by bifurc.orbits.save_orbits (kind "orbit")."""
-    if not str(path).endswith(".npz"):
-        return False
-    with np.load(path, allow_pickle=False) as f:
-        return "kind" in f.files and str(f["kind"]) == "orbit"
-
-
-def plot_orbit(path, out):
-    """Figure of an orbit file (orbit_figure) written to `out` (PNG)."""
-    import json
-    with np.load(path, allow_pickle=False) as f:
-        data = {k: f[k] for k in f.files}
+def plot_orbit(data, path=None):
+    """Figure of an orbit run's arrays (orbit_figure) with its title from data["meta"]."""
     meta = json.loads(str(data["meta"]))
     fig = orbit_figure(data)
     pr = meta.get("params", {})
@@ -321,26 +318,8 @@ def plot_orbit(path, out):
                  f"{meta.get('branch', '')} branch, mesh {meta.get('mesh', {}).get('level', '?')}, "
                  f"{meta.get('steps', '?')} BDF2 steps per period")
     fig.tight_layout(rect=(0, 0, 1, 0.96))
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
-    return out
-
-
-def plot_file(path, out=None):
-    """Figure of a file written by bifurc: a branch file (bifurcation diagram), a cycle
-    checkpoint (time traces, phase portrait, wall snapshots), an orbit file of `bifurc orbit`
-    (plot_orbit) or a curves file (JSON of foldcurve / neutral: the Re-c_lambda plane)."""
-    import json
-    import os
-    out = out or os.path.splitext(path)[0] + ".png"
-    if path.endswith(".json"):
-        with open(path) as f:
-            summary = json.load(f)
-        if "curves" not in summary:
-            raise ValueError(f"{path}: no curves in it (an unfinished run? resume it first)")
-        return plot_curves(summary, out)
-    if os.path.exists(f"{path}.meta.json"):
-        return plot_cycle(path, out)
-    if is_orbit_file(path):
-        return plot_orbit(path, out)
-    return plot_branch(Branch.load(path), out)
+    if path is None:
+        return fig
+    fig.savefig(path, dpi=120)
+    pyplot().close(fig)
+    return path

@@ -47,7 +47,7 @@ REAL_REACH = 1.0               # the block strategy finds the real eigenvalue ne
 # "block_strip" (the default): shift-invert Arnoldi (solvers.eigen_block, block 1) from one
 #     shift per 1.5 of omega; the eigenvalues in the strip |Re mu| <= strip converged to tol,
 #     the others in the shifts' discs to 1e-6 once the sign of Re mu is certain
-#     (Spectrum.strict() says which).  Explicit targets (the crossing locator's) keep
+#     (EigenSolve.strict() says which).  Explicit targets (the crossing locator's) keep
 #     Krylov-Schur.  Its contract matches what the rest of bifurc assumes of a band solve:
 #     each disc holds at least the nev eigenvalues nearest its shift; the first also holds
 #     the real eigenvalue nearest 0 when one lies within REAL_REACH (the eigen_fold tracker's,
@@ -75,7 +75,7 @@ def band_targets(band):
 
 
 @dataclass
-class Spectrum:
+class EigenSolve:
     """Finite eigenvalues nearest the targets, sorted by real part (descending)."""
     eigenvalues: np.ndarray
     eigenvectors: np.ndarray
@@ -119,11 +119,11 @@ class Spectrum:
 
 def spectrum(problem, u, p, nev=6, band=DEFAULT_BAND, targets=None, backend="slepc", tol=1e-10,
              strategy=None, ncv=None, start=None, strip=AXIS_STRIP):
-    """Spectrum of the steady state (u, p) of `problem` (needs jacobian and mass).
+    """The finite eigenvalues of the steady state (u, p) of `problem` (needs jacobian and mass).
 
     nev eigenvalues nearest each target (default: band_targets(band)); strategy: a key of
     STRATEGIES (default DEFAULT_STRATEGY), which sets the Krylov space size (ncv overrides
-    it); start: a Spectrum of a nearby point whose eigenvectors start the Krylov runs
+    it); start: an EigenSolve of a nearby point whose eigenvectors start the Krylov runs
     (SpectrumCache passes the previous one when the strategy reuses); strip: the half-width
     of the strip along the axis that the block strategy converges to tol (SpectrumCache
     widens it from the eigenvalues' motion along a branch)."""
@@ -151,7 +151,7 @@ def spectrum(problem, u, p, nev=6, band=DEFAULT_BAND, targets=None, backend="sle
              "trust_radius": [float(x) for x in r.trust_radius],
              "strip": float(strip) if block else None}
     band_text = r.band + f"; strategy {strategy}" + (", started from the previous point" if start is not None else "")
-    return Spectrum(mu, r.eigenvectors, r.residuals, band_text, r.backend, r.seconds, list(r.targets), stats)
+    return EigenSolve(mu, r.eigenvectors, r.residuals, band_text, r.backend, r.seconds, list(r.targets), stats)
 
 
 class SpectrumCache:
@@ -205,7 +205,7 @@ class SpectrumCache:
         return float(min(STRIP_MAX, max(AXIS_STRIP, STRIP_SAFETY * rate * abs(p - p1))))
 
 
-def eigen_fold_value(sp: Spectrum):
+def eigen_fold_value(sp: EigenSolve):
     """The real eigenvalue nearest zero (nan if none was found)."""
     real = sp.real_eigenvalues()
     return float(real[np.argmin(np.abs(real))]) if len(real) else float("nan")
@@ -248,7 +248,7 @@ def stability_events(cache: SpectrumCache, tolerance=1e-9):
 LEADING = 6      # eigenvalues kept per branch point
 
 
-def stability_observables(sp: Spectrum):
+def stability_observables(sp: EigenSolve):
     """Per-point scalars kept in the branch: unstable count and the leading eigenvalue."""
     lead = sp.eigenvalues[0] if len(sp.eigenvalues) else complex("nan")
     pairs = sp.complex_pairs()

@@ -57,15 +57,17 @@ def write_json(path, obj):
         f.write("\n")
 
 
-def save_state(path, U, info):
-    """One state vector U and its JSON-able description `info` (parameters, mesh, what it is)
-    as an .npz (keys U and info), atomically; load_state reads it back."""
+def write_npz(path, meta, **arrays):
+    """An .npz of `arrays` with the JSON-able `meta` as its "meta" entry, atomically (the
+    result file of bifurc.results); returns the path."""
     with _replacing(path, "wb") as f:
-        np.savez(f, U=np.asarray(U, dtype=float), info=np.array(json.dumps(json_ready(info))))
+        np.savez(f, meta=np.array(json.dumps(json_ready(meta))), **arrays)
     return os.fspath(path)
 
 
-def load_state(path):
-    """(U, info) of a save_state file."""
+def read_npz(path):
+    """(meta, arrays) of a write_npz file."""
     with np.load(os.fspath(path), allow_pickle=False) as f:
-        return f["U"], json.loads(str(f["info"]))
+        arrays = {k: f[k] for k in f.files if k != "meta"}
+        meta = json.loads(str(f["meta"])) if "meta" in f.files else None
+    return meta, arrays

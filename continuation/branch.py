@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-__all__ = ["Branch", "SpecialPoint", "goes_on"]
+__all__ = ["Branch", "SpecialPoint", "goes_on", "joined"]
 
 FORMAT_VERSION = 2
 READABLE_FORMATS = (1, 2)
@@ -248,3 +248,45 @@ def _json_default(value):
     if isinstance(value, np.ndarray):
         return value.tolist()
     raise TypeError(f"cannot store {type(value).__name__} in a branch file")
+
+
+def joined(backward: Branch, forward: Branch) -> Branch:
+    """One branch from two runs that start at the same point in opposite directions (a curve
+    continued both ways from a point): the backward run reversed, then the forward one, the
+    shared start once.  Points keep their states, tangents (the backward ones turned round to
+    the joined direction) and special points (indices renumbered, a special point's offset s
+    measured from its new left point).  Statistics add up; the joined branch is a result, not
+    a checkpoint (its runs' files are those)."""
+    if not (len(backward) and len(forward)):
+        raise ValueError("joined: both runs need at least their start point")
+    if backward.params[0] != forward.params[0]:
+        raise ValueError(f"joined: the runs start at different points ({backward.params[0]!r}, "
+                         f"{forward.params[0]!r})")
+    nb = len(backward)
+    out = Branch(settings={"metadata": forward.settings.get("metadata", {}),
+                           "joined": [backward.settings, forward.settings]},
+                 stop_reason=f"backward: {backward.stop_reason}; forward: {forward.stop_reason}")
+    for k in range(nb):                        # the backward run, last point first
+        i = nb - 1 - k
+        ds = backward.step_sizes[i + 1] if k else 0.0
+        tangent = backward.tangents.get(i)
+        out.add_point(backward.params[i], {n: c[i] for n, c in backward.observables.items()}, ds,
+                      backward.newton_iterations[i], -backward.tangent_params[i], backward.states.get(i),
+                      None if tangent is None else -np.asarray(tangent))
+    for i in range(1, len(forward)):
+        out.add_point(forward.params[i], {n: c[i] for n, c in forward.observables.items()},
+                      forward.step_sizes[i], forward.newton_iterations[i], forward.tangent_params[i],
+                      forward.states.get(i), forward.tangents.get(i))
+    for sp in backward.special_points:
+        index = min(max(sp.index, 0), nb - 2)
+        step = backward.step_sizes[index + 1] if nb > 1 else 0.0
+        out.special_points.append(SpecialPoint(sp.kind, sp.name, sp.param, nb - 2 - index, step - sp.s,
+                                               sp.observables, -sp.tangent_param, sp.state, sp.data))
+    out.special_points += [SpecialPoint(sp.kind, sp.name, sp.param, nb - 1 + sp.index, sp.s, sp.observables,
+                                        sp.tangent_param, sp.state, sp.data) for sp in forward.special_points]
+    out.special_points.sort(key=lambda sp: (sp.index, sp.s))
+    for key in set(backward.statistics) | set(forward.statistics):
+        a, b = backward.statistics.get(key, 0), forward.statistics.get(key, 0)
+        if isinstance(a, (int, float)) and isinstance(b, (int, float)) and not isinstance(a, bool):
+            out.statistics[key] = a + b
+    return out

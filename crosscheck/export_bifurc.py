@@ -28,7 +28,7 @@ import numpy as np
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.dirname(HERE))
 
-from bifurc.channel import Channel  # noqa: E402
+from bifurc import Channel  # noqa: E402
 from bifurc.params import make_parameters  # noqa: E402
 from channel.frozen import FrozenWall, beam_dofs_from_shape, shape_of  # noqa: E402
 from channel.observables import wall_shape  # noqa: E402
@@ -47,7 +47,7 @@ def export_shape(level, re=490.0, c_lambda=100.0, branch="lower", out=None, log=
     t0 = time.perf_counter()
     ch = Channel(level)
     par = make_parameters(re=re, c_lambda=c_lambda)
-    st = ch.steady(par, branch=branch, log=log)
+    st = ch.with_parameters(par).steady(branch=branch, log=log)
     sh = shape_of(ch.model, st.U)
     l, xb, yb = wall_shape(ch.model.beam, sh["q"], per_element=16)
     obs = st.observables
@@ -98,7 +98,7 @@ def frozen(level, shape_path, re=None, nev=8, backend="slepc", log=print):
 def rigid(level, re=100.0):
     t0 = time.perf_counter()
     ch = Channel(level, beam="rigid")
-    st = ch.steady(make_parameters(re=re))
+    st = ch.with_parameters(make_parameters(re=re)).steady()
     res = {"case": "rigid", "code": "bifurc", "level": level, "re": re, "p_upstream": st.observables["p_upstream"],
            "p_mid": st.observables["p_mid"], "P_expected": 12 * 40 / re}
     che = Channel(level)
@@ -116,7 +116,7 @@ def p0(level):
     ch = Channel(level)
     res = {"case": "p0", "code": "bifurc", "level": level}
     for key, re, branch in (("upper_192.21", 192.21, "upper"), ("lower_212", 212.0, "lower")):
-        st = ch.steady(make_parameters(re=re, c_lambda=1600.0), branch=branch)
+        st = ch.with_parameters(make_parameters(re=re, c_lambda=1600.0)).steady(branch=branch)
         res[key] = {"P": st.energy["P"], "P_reaction": st.energy["P_reaction"], "p_mid": st.observables["p_mid"],
                     "p_upstream": st.observables["p_upstream"], "y_min": st.observables["y_min"],
                     "y_max": st.observables["y_max"], "branch": st.branch}

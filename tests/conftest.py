@@ -4,7 +4,7 @@ import functools
 import numpy as np
 import pytest
 
-from bifurc.channel import Channel
+from bifurc import Channel
 from bifurc.params import make_parameters
 
 
@@ -16,7 +16,7 @@ def coarse():
 @functools.lru_cache(maxsize=None)
 def _steady(level, re, c_lambda, law, outlet):
     ch = _channel(level)
-    return ch.steady(make_parameters(re=re, c_lambda=c_lambda, law=law, outlet=outlet))
+    return ch.steady(re, c_lambda=c_lambda, law=law, outlet=outlet)
 
 
 @functools.lru_cache(maxsize=None)

@@ -161,7 +161,7 @@ def test_fine_folds_and_the_reference():
     -0.0098).  The experiment that found this (the Poiseuille shear traction supplied at the
     traction-free outlet, bifurc/parallel_outflow.py) gives the same folds as the parallel
     outlet: Poiseuille flow satisfies both outlet conditions."""
-    from bifurc.channel import Channel
+    from bifurc import Channel
     from bifurc.parallel_outflow import parallel_outflow_folds
     ch = Channel("fine")
     folds = {}

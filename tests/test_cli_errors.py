@@ -196,11 +196,11 @@ def test_start_failure_says_nothing_was_saved(tmp_path, monkeypatch, capsys):
 
 
 def test_eigen_failure_keeps_the_steady_state(tmp_path, monkeypatch, capsys):
-    import bifurc.cli.stability
+    import bifurc.results.states
 
     def fails(*args, **kwargs):
         raise RuntimeError("EPS did not converge: 2 of 6 eigenpairs (injected)")
-    monkeypatch.setattr(bifurc.cli.stability, "spectrum", fails)
+    monkeypatch.setattr(bifurc.results.states, "spectrum", fails)   # the eigen solve of SteadyState.spectrum
     out = tmp_path / "s.json"
     assert main(["stability", "--re", "30", "--json", str(out)]) == 1
     err = capsys.readouterr().err
@@ -265,7 +265,7 @@ def test_period_lines():
 
 @pytest.mark.parametrize("argv, word", [
     (["plot", "missing.npz"], "plot: no such file missing.npz"),
-    (["plot", "{garbage}"], "plot: cannot plot"),
+    (["plot", "{garbage}"], "plot: cannot read"),
     (["branch", "--resume", "{garbage}"], "is not a branch file of `bifurc branch`"),
     (["branch", "--resume", "{json}"], "is not a branch file of `bifurc branch`"),
     (["cycle", "--resume", "{garbage}"], "is not a cycle checkpoint of `bifurc cycle`"),

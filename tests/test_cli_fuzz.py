@@ -136,11 +136,14 @@ def fuzz_dir(tmp_path_factory):
 
 
 def stub_every_channel(monkeypatch):
-    """StubChannel wherever a module of bifurc has bound the name Channel."""
+    """StubChannel wherever a module of bifurc has bound the name Channel (bifurc.Channel, the
+    problem of the API) or ChannelModel (the analysis layer's, which channel_of builds)."""
     import bifurc.cli  # noqa: F401  (every command module)
     for name, module in list(sys.modules.items()):
-        if name.split(".")[0] == "bifurc" and hasattr(module, "Channel"):
-            monkeypatch.setattr(module, "Channel", StubChannel)
+        if name.split(".")[0] == "bifurc":
+            for attr in ("Channel", "ChannelModel"):
+                if hasattr(module, attr):
+                    monkeypatch.setattr(module, attr, StubChannel)
 
 
 @settings(deadline=None, max_examples=int(os.environ.get("BIFURC_FUZZ_EXAMPLES", 60)), database=None,

@@ -56,7 +56,7 @@ def test_frozen_state_of_a_full_steady_state(coarse, steady_state):
 def test_frozen_shape_moves_between_levels(coarse):
     """A wall given on one beam grid is taken to another by its Hermite interpolant: a smooth
     test wall is reproduced to O(h^4)."""
-    from bifurc.channel import Channel
+    from bifurc import Channel
     other = Channel("coarse", scale=1.5).model
     l = np.asarray(coarse.model.beam.nodes)
     yb = 1 - 0.1 * np.sin(np.pi * l / 5) ** 2
@@ -147,6 +147,6 @@ def test_pyoomph_newton_jump_lands_on_bifurc_upper_state(tmp_path, coarse):
     r = _run_cc(os.path.join(CC, "inflated.py"), "--path", "192.21,202.2", "--result", str(out))
     assert r.returncode == 0, r.stderr[-2000:]
     res = json.loads(out.read_text())
-    upper = coarse.observables(coarse.steady(make_parameters(re=202.2, c_lambda=1600.0), branch="upper").U)
+    upper = coarse.observables(coarse.with_parameters(make_parameters(re=202.2, c_lambda=1600.0)).steady(branch="upper").U)
     assert abs(res["path"][-1]["y_max"] - upper["y_max"]) < 1e-3
     assert res["steady_resolve"]["max_change"] < 1e-8

@@ -10,7 +10,7 @@ import pytest
 
 import bifurc.cli.curves as curve_commands
 from bifurc.branches import continuation_parameters
-from bifurc.channel import Channel
+from bifurc import Channel
 from bifurc.cli import main
 from bifurc.params import make_parameters
 from bifurc.problem import ChannelProblem
@@ -45,7 +45,7 @@ def _refined_folds(channel, c_lambda, re_window):
     """Refined folds of a one-parameter trace in Re over re_window at c_lambda, with
     arclength steps short against the S of the branch near the cusp."""
     par = make_parameters(re=re_window[0], c_lambda=c_lambda)
-    start = channel.steady(par)
+    start = channel.with_parameters(par).steady()
     prm = continuation_parameters(*re_window, ds=0.005).replace(ds_max=0.02)
     trace = continuation(ChannelProblem(channel, start.par), start.U, re_window[0], prm)
     return [sp.param for sp in trace.folds if sp.data.get("converged")]

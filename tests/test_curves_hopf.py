@@ -95,11 +95,11 @@ def test_channel_hopf_system_taylor():
     """The channel's Hopf system on coarse (complex-step second derivatives of the model,
     ALE mass derivative d/dU (B(U) v) from the Jacobian with Udot = v): Taylor ratios ~4 in
     every unknown (U from eps = 2e-3 on: at 1e-2 the cubic term still shows, 5.95 -> 4.10)."""
-    from bifurc.channel import Channel
+    from bifurc import Channel
     from bifurc.curves import ChannelTwoParameters
     from bifurc.params import make_parameters
     channel = Channel("coarse")
-    steady = channel.steady(make_parameters(re=200.0, c_lambda=1600.0))
+    steady = channel.with_parameters(make_parameters(re=200.0, c_lambda=1600.0)).steady()
     curve = HopfCurveProblem(ChannelTwoParameters(channel, steady.par), steady.U, 200.0, 1600.0, 1.0)
     x, n = curve.x0(steady.U, 200.0, 1.0), curve.n
     rng = np.random.default_rng(0)
@@ -255,7 +255,7 @@ def test_a_curve_file_of_a_killed_run_is_continued_not_taken_as_finished(tmp_pat
     points) or "interrupted" is continued; any other reason is a finished curve.  (A hard
     kill of a neutral run on dynamic left its first curve "running", and the resumed run
     skipped it as finished.)"""
-    from bifurc.curves import _finished
+    from bifurc.curve_checkpoints import finished_curve as _finished
     pb = BrusselatorDAE()
     path = tmp_path / "curve.npz"
     params = ContinuationParameters(ds=0.05, ds_max=0.2, p_max=1.3, max_steps=100, save_path=str(path))
@@ -333,7 +333,7 @@ def test_a_curve_that_failed_mid_run_keeps_its_points_and_lu_count(tmp_path):
     """bifurc.curves marks a curve whose run raised as failed from its file; the file of a
     run stopped between points keeps the LU count in the side file, and the summary adds it
     up (it raised KeyError: 'lu_factorizations' instead, losing the run's report)."""
-    from bifurc.curves import _failed
+    from bifurc.curve_checkpoints import failed_curve as _failed
     pb = BrusselatorDAE()
     path = str(tmp_path / "curve.npz")
     params = ContinuationParameters(ds=0.05, ds_max=0.2, p_max=2.0, max_steps=100, save_path=path)

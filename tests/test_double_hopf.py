@@ -277,11 +277,11 @@ def test_channel_double_hopf_system_taylor():
     """The system on the coarse channel (bifurc.curves.ChannelTwoParameters, p = (Re,
     c_lambda)): Taylor ratios ~4 in every unknown, and its bordered Jacobian (4 dense rows)
     solves with the channel's factorisation (about 35 s)."""
-    from bifurc.channel import Channel
+    from bifurc import Channel
     from bifurc.curves import ChannelTwoParameters
     from bifurc.params import make_parameters
     channel = Channel("coarse")
-    steady = channel.steady(make_parameters(re=200.0, c_lambda=1600.0))
+    steady = channel.with_parameters(make_parameters(re=200.0, c_lambda=1600.0)).steady()
     system = DoubleHopfSystem(ChannelTwoParameters(channel, steady.par), steady.U, 200.0,
                               1600.0, 1.0, 2.5)
     n = system.n

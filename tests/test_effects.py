@@ -11,7 +11,7 @@
 import numpy as np
 import pytest
 
-from bifurc.channel import Channel
+from bifurc import Channel
 from bifurc.params import make_parameters
 from channel.effects import Blocks
 from channel.model import Evaluation, FluidBeamModel
@@ -92,7 +92,7 @@ def test_the_effects_sum_to_the_model(models):
 def test_a_steady_solve_assembles_no_mass_term(coarse):
     model = FluidBeamModel(coarse.cmesh)
     par = make_parameters(re=100.0)
-    solve_steady(model, par, coarse.steady(par.replace(re=110.0)).U)        # a few Newton steps
+    solve_steady(model, par, coarse.with_parameters(par.replace(re=110.0)).steady().U)        # a few Newton steps
     assert model.stats["residual"] > 0 and model.stats["jacobian"] > 0
     assert model.stats["mass"] == 0
     assert all(e.counts["mass"] == 0 for e in model.effects.values())
@@ -108,7 +108,7 @@ def test_a_rigid_run_never_builds_the_beam():
     assert set(m.effects) == {"inertia", "convection", "pressure", "viscous", "outlet"}
     assert not {"bb", "uD", "pD", "ns_u", "ns_b"} & set(m.scatter.blocks)
     assert m.n == m.n_vel + m.nP
-    st = ch.steady(make_parameters(re=100.0))
+    st = ch.with_parameters(make_parameters(re=100.0)).steady()
     # Poiseuille flow solves the rigid channel exactly (parallel outlet): P = 12 (Lu + L + Ld)/Re
     assert st.branch == "rigid"
     assert abs(st.energy["P"] - 12 * 40.0 / 100.0) < 1e-10

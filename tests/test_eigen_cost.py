@@ -131,7 +131,7 @@ def test_coarse_lower_branch_new_finds_what_the_original_finds(channel, state):
     from solvers.eigen import eigs_near
     cl, re, at_least, unstable = state
     ch = channel("coarse")
-    st = ch.steady(make_parameters(re=re, c_lambda=cl), branch="lower")
+    st = ch.with_parameters(make_parameters(re=re, c_lambda=cl)).steady(branch="lower")
     assert st.branch == "lower"
     pb = ChannelProblem(ch, st.par)
     A, M = -pb.jacobian(st.U, re), pb.mass(st.U, re)

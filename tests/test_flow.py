@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from bifurc import flow
-from bifurc.channel import Channel
+from bifurc import Channel
 from bifurc.cli import main
 from bifurc.params import make_parameters
 from bifurc.problem import ChannelProblem
@@ -23,7 +23,7 @@ from bifurc.stability import spectrum
 def state():
     ch = Channel("coarse")
     par = make_parameters(re=205.0, c_lambda=1600.0)
-    st = ch.steady(par, branch="lower")
+    st = ch.with_parameters(par).steady(branch="lower")
     return ch, par, st.U
 
 
@@ -107,7 +107,7 @@ def test_an_orbit_file_gives_its_period_as_a_series(tmp_path, capsys):
     the period map's states, all equal to it to the step tolerance, written as a .pvd."""
     ch = Channel("coarse")
     par = make_parameters(re=150.0, c_lambda=1600.0)
-    U = ch.steady(par).U
+    U = ch.with_parameters(par).steady().U
     path = tmp_path / "o.npz"
     meta = {"params": ch.params_info(par), "mesh": ch.mesh_info(), "steps": 10}
     np.savez(path, kind="orbit", meta=json.dumps(meta), U0=U[None], T=[1.0], p=[150.0])

@@ -60,7 +60,7 @@ def test_folds_1e3_apart_near_the_cusp_are_found_as_two(coarse):
 
 @pytest.fixture(scope="module")
 def start_201_7(coarse):
-    return coarse.steady(make_parameters(re=201.7, c_lambda=1600.0))
+    return coarse.with_parameters(make_parameters(re=201.7, c_lambda=1600.0)).steady()
 
 
 def test_long_steps_across_the_fold_pair_keep_to_the_branch(coarse, start_201_7):
@@ -109,7 +109,7 @@ def test_external_pressure_0_to_4_above_the_cusp(coarse):
     assert o["y_min"][0] == 1.0 and o["y_max"][0] > 1.2
     assert o["y_max"][-1] == 1.0 and o["y_min"][-1] < 0.8
     for i in (0, len(b) - 1):
-        st = coarse.steady(make_parameters(re=200.0, c_lambda=5000.0, p_e=b.params[i]), guess=b.states[i])
+        st = coarse.with_parameters(make_parameters(re=200.0, c_lambda=5000.0, p_e=b.params[i])).steady(guess=b.states[i])
         print(f"p_e = {b.params[i]:g}: residual {st.newton['residual']:.2e}, consistent imbalance "
               f"{st.energy['imbalance_consistent']:.2e}, published {st.energy['imbalance']:.2e}")
         assert st.newton["residual"] < 1e-9
@@ -139,7 +139,7 @@ def test_stiff_wall_responds_linearly_to_the_external_pressure(coarse):
     symmetrically about the midpoint); P stays at the rigid 12 (Lu + L + Ld) / Re = 4.8."""
     d, P = {}, {}
     for pe in (0.0, 2.0, 4.0):
-        st = coarse.steady(make_parameters(re=100.0, c_lambda=1e10, p_e=pe))
+        st = coarse.with_parameters(make_parameters(re=100.0, c_lambda=1e10, p_e=pe)).steady()
         d[pe], P[pe] = _mean_deflection(coarse, st), st.energy["P"]
         res = _scaled_residual(coarse, st)
         print(f"p_e = {pe}: mean deflection {d[pe]:.6e}, P {P[pe]:.9f}, row-scaled residual {res:.2e}, "

@@ -40,7 +40,7 @@ def lower_500(coarse):
     for law in ("new", "old"):
         b = trace_branch(coarse, make_parameters(re=190.0, c_lambda=C500, law=law), 190.0, 400.0, ds=0.5,
                          store_states="all")
-        end = coarse.steady(make_parameters(re=400.0, c_lambda=C500, law=law), guess=b.states[len(b) - 1])
+        end = coarse.with_parameters(make_parameters(re=400.0, c_lambda=C500, law=law)).steady(guess=b.states[len(b) - 1])
         out[law] = b, end
     return out
 
@@ -148,7 +148,7 @@ def test_strongly_collapsed_wall_c100_re500(coarse):
     through both limit points).  Measured on coarse: folds 208.924 / 207.049, y_min 0.37678,
     residual 5e-14, consistent imbalance 5e-16, published imbalance 1.6e-2 (the boundary forms
     degrade as the outflow behind the collapse stops being parallel)."""
-    st = coarse.steady(make_parameters(re=500.0, c_lambda=100.0), branch="lower")
+    st = coarse.with_parameters(make_parameters(re=500.0, c_lambda=100.0)).steady(branch="lower")
     print(f"branch {st.branch}, folds {st.newton['folds_passed']}, y_min {st.observables['y_min']:.6f}, "
           f"residual {st.newton['residual']:.1e}, imbalance consistent {st.energy['imbalance_consistent']:.1e} "
           f"published {st.energy['imbalance']:.2e}, {st.timing['total_s']:.0f} s")
@@ -161,7 +161,7 @@ def test_strongly_collapsed_wall_c100_re500(coarse):
 def test_tiny_steps_through_the_fold_pair(coarse):
     """ds = ds_max = 0.01 from Re 201.7 to 202.5 at c_lambda = 1600 (about 500 steps): both
     folds found, located as the pinned ones of test_branch.py (measured: to 1e-13)."""
-    st = coarse.steady(make_parameters(re=201.7, c_lambda=1600.0))
+    st = coarse.with_parameters(make_parameters(re=201.7, c_lambda=1600.0)).steady()
     prm = continuation_parameters(201.7, 202.5, ds=0.01).replace(ds_max=0.01, max_steps=5000)
     b = continuation(ChannelProblem(coarse, st.par), st.U, 201.7, prm)
     tp = np.asarray(b.tangent_params)
@@ -217,7 +217,7 @@ def test_soft_wall_at_low_re(coarse):
     -2.5e-4.  The Poiseuille pressure at the beam midpoint, 12 (Ld + L/2) / Re = 3.9, is twice
     p_e: the wall is blown up to more than three channel widths, and the wider channel needs
     less driving work than the rigid one, P < 12 (Lu + L + Ld) / Re = 4.8."""
-    st = coarse.steady(SOFT)
+    st = coarse.with_parameters(SOFT).steady()
     print(f"y_min {st.observables['y_min']}, y_max {st.observables['y_max']:.4f}, P {st.energy['P']:.4f}, "
           f"residual {st.newton['residual']:.1e}, imbalance consistent {st.energy['imbalance_consistent']:.1e} "
           f"published {st.energy['imbalance']:.1e}, start Re {st.newton['start_re']}, {st.timing['total_s']:.0f} s")
@@ -241,7 +241,7 @@ def test_soft_wall_no_state_at_re100_without_external_pressure(coarse):
     lowest Re, and stalled at Re 111.73 with inverted elements) are no flow.  Pinned to 1e-8
     (the last digit given; the locators and the two starts agree far below it)."""
     with pytest.raises(ParameterError) as err:
-        coarse.steady(SOFT.replace(p_e=0.0))
+        coarse.with_parameters(SOFT.replace(p_e=0.0)).steady()
     found, text = err.value.found, str(err.value)
     print(text, found)
     assert text.startswith("no steady state at Re = 100 (c_lambda = 10, p_e = 0): the trace down in "
@@ -275,7 +275,7 @@ def test_soft_wall_high_external_pressure_past_its_limit_points_in_p_e(coarse):
     from bifurc.reach import steady_at
     par = SOFT.replace(p_e=4.0)
     U, label, info = steady_at(coarse, par)
-    st = coarse.steady(par, guess=U)
+    st = coarse.with_parameters(par).steady(guess=U)
     print(label, info, {k: st.observables[k] for k in ("y_min", "y_max")}, st.energy["P"],
           st.newton["residual"], st.energy["imbalance_consistent"], st.energy["imbalance"])
     assert st.newton["residual"] < 1e-9 and abs(st.energy["imbalance_consistent"]) < 1e-9

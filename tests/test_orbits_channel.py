@@ -45,13 +45,13 @@ def test_amplitude_and_re_offset_exclude_each_other(capsys):
 
 @pytest.mark.slow
 def test_channel_period_map_taylor():
-    from bifurc.channel import Channel
+    from bifurc import Channel
     from bifurc.orbits import ChannelOrbitProblem
     from bifurc.params import make_parameters
     from solvers.orbits import Trajectory
     ch = Channel("coarse")
     par = make_parameters(re=200, c_lambda=1600)
-    U = ch.steady(par).U
+    U = ch.with_parameters(par).steady().U
     problem = ChannelOrbitProblem(ch, par)
     rng = np.random.default_rng(0)
     U0 = U + 1e-3 * rng.standard_normal(U.size)
@@ -68,7 +68,7 @@ def test_orbit_mass_includes_wall_terms():
     """B = dR/dUdot of the orbit problem carries the wall inertia and damping of its parameters:
     R is affine in Udot, so R(u, Udot + v) - R(u, Udot) = B v to round-off, and it differs
     from the massless-wall B (model.mass(u) without parameters, the defect this guards)."""
-    from bifurc.channel import Channel
+    from bifurc import Channel
     from bifurc.orbits import ChannelOrbitProblem
     from bifurc.params import make_parameters
     from conftest import smooth_beam_mode
@@ -113,19 +113,24 @@ def small_orbit_file(path, n_orbits=3, m=21, k=5):
         series.append(s)
         U0s.append(np.zeros(4))
         walls.append(1 - 0.1 * np.sin(np.pi * l / L))
+    params = {"re": 430.0, "c_lambda": 100.0, "c_kappa": None, "c_kappa_given": None, "p_e": 1.95, "T": 0.0,
+              "h": 0.01, "law": "new", "outlet": "parallel"}
     save_orbits(path, SimpleNamespace(cmesh=SimpleNamespace(L=L)), rows, series, U0s, walls,
-                {"params": {"c_lambda": 100.0}, "branch": "lower", "mesh": {"level": "coarse"}, "steps": m - 1})
+                {"params": params, "branch": "lower", "mesh": {"level": "coarse"}, "steps": m - 1,
+                 "orbits": rows})
 
 
 def test_orbit_plot_panels(tmp_path):
     """`bifurc plot` on an orbit file: the file is recognised by kind, the figure has the
     p_mid traces (one line per orbit), the beam-end pressure traces, the phase portrait, eight
     wall snapshots, the multipliers with the unit circle, and the family panel."""
-    from bifurc.plotting import is_orbit_file, orbit_figure, plot_file
+    import bifurc
+    from bifurc.plotting import orbit_figure
     path = str(tmp_path / "o.npz")
     small_orbit_file(path)
-    assert is_orbit_file(path)
-    png = plot_file(path)
+    orbits = bifurc.load(path)
+    assert isinstance(orbits, bifurc.Orbit) and orbits.re == 430.0 and orbits.floquet[0] == 1.0
+    png = orbits.plot(str(tmp_path / "o.png"))
     assert png.endswith("o.png") and (tmp_path / "o.png").stat().st_size > 10_000
     from bifurc.cli import main
     assert main(["plot", path, "--out", str(tmp_path / "cli.png")]) == 0     # `bifurc plot FILE`
@@ -156,7 +161,7 @@ def test_channel_orbit_agrees_with_time_integration():
     and p_mid returns to its orbit value after four periods.  A run from `bifurc cycle`'s own
     start cannot reach this cycle in a test: its radial multiplier is 0.9993 (the amplitude
     error decays by 1/e in ~1400 periods)."""
-    from bifurc.channel import Channel
+    from bifurc import Channel
     from bifurc.cycles import ChannelDAE, oscillation
     from bifurc.orbits import ChannelOrbitProblem, channel_cycle_from_hopf, steady_near
     from bifurc.params import make_parameters
@@ -349,7 +354,7 @@ def test_grow_from_an_orbit_file_keeps_the_starts_amplitude_scale(tmp_path):
     grown orbit has <U0 - u_H, e> = 0.1 exactly (e = Re phi / |Re phi|^2 of the normalised
     eigenvector there, the constraint of solvers.orbit_family.cycle_from_hopf)."""
     import json
-    from bifurc.channel import Channel
+    from bifurc import Channel
     from bifurc.cli import main
     from bifurc.orbits import hopf_point_from_spectrum, steady_near
     from bifurc.params import make_parameters

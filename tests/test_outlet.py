@@ -41,7 +41,7 @@ def test_rigid_limit(coarse):
     dev = {}
     for outlet in ("parallel", "traction-free"):
         for c in (1e8, 1e9, 1e10, 1e12):
-            st = coarse.steady(make_parameters(re=100.0, c_lambda=c, outlet=outlet))
+            st = coarse.with_parameters(make_parameters(re=100.0, c_lambda=c, outlet=outlet)).steady()
             dev[outlet, c] = st.energy["P"] - RIGID_P
             assert abs(st.energy["imbalance_consistent"]) < 1e-9
     scaled = [c * dev["parallel", c] for c in (1e8, 1e9, 1e10, 1e12)]

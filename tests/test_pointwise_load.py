@@ -9,7 +9,7 @@ untouched, and (slow) the two loads' steady states converging to each other unde
 import numpy as np
 import pytest
 
-from bifurc.channel import Channel
+from bifurc import Channel
 from conftest import smooth_beam_mode
 from channel.model import FluidBeamModel
 from channel.steady import solve_steady
@@ -113,7 +113,7 @@ def test_pointwise_and_reaction_steady_states_converge_to_each_other(steady_stat
     diffs = []
     for scale in (1.0, 1.5):
         ch = Channel("coarse", scale=scale)
-        st = steady_state("coarse", 100.0) if scale == 1.0 else ch.steady(steady_state("coarse", 100.0).par)
+        st = steady_state("coarse", 100.0) if scale == 1.0 else ch.with_parameters(steady_state("coarse", 100.0).par).steady()
         pm = FluidBeamModel(ch.cmesh, load="pointwise")
         x = solve_steady(pm, st.par, st.U, tol=1e-10).x
         diffs.append(float(np.max(np.abs(x[pm.b_slice] - st.U[pm.b_slice]))))

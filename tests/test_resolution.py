@@ -10,7 +10,7 @@ import json
 
 import numpy as np
 
-from bifurc.channel import Channel
+from bifurc import Channel
 from bifurc.cli import main
 from bifurc.crossings import hopf_newton
 from bifurc.params import make_parameters
@@ -48,7 +48,7 @@ def test_a_coarse_hopf_point_is_lost_on_the_next_rung():
     lost, as the accuracy ladder found on coarse*1.5."""
     ch = Channel("coarse")
     par = make_parameters(re=429.832601, c_lambda=100.0)
-    U = ch.steady(par, branch="lower").U
+    U = ch.with_parameters(par).steady(branch="lower").U
     h = hopf_newton(ChannelProblem(ch, par, energy=False), U, 429.832601, 0.914448)
     assert abs(h.p - 429.832601) < 1e-5 and abs(h.omega - 0.914448) < 1e-5
     row = check_hopf(ch, par, h.u, h.p, h.omega)
@@ -66,7 +66,7 @@ def test_a_failed_linear_solve_in_the_hopf_newton_loses_the_point_not_the_run(mo
     monkeypatch.setattr(resolution, "hopf_newton", failing)
     ch = Channel("coarse")
     par = make_parameters(re=429.832601, c_lambda=100.0)
-    U = ch.steady(par, branch="lower").U
+    U = ch.with_parameters(par).steady(branch="lower").U
     out = resolution.relocate_hopf(ch, par, U, 429.832601, 0.914448)
     assert "backward error 4.4e-07" in out["lost"] and "start_eigenvalue" in out
 

@@ -13,7 +13,7 @@ def test_second_derivative_refuses_an_assembly_that_comes_back_real(coarse):
     from bifurc.problem import ChannelProblem
     par = make_parameters(re=50.0, c_lambda=1600.0)
     pb = ChannelProblem(coarse, par)
-    st = coarse.steady(par)
+    st = coarse.with_parameters(par).steady()
     du = np.random.default_rng(0).standard_normal(st.U.size)
     dJ, dRp = pb.second_derivative(st.U, 50.0, du, 1.0)
     assert abs(dJ).sum() > 0 and np.abs(dRp).sum() > 0
@@ -61,13 +61,9 @@ def test_a_branch_stage_moves_an_unreadable_file_aside_and_keeps_a_readable_one(
     folder.mkdir(parents=True)
     for name in ("branch.npz", "branch.npz.states"):
         shutil.copy(tmp_path / name, folder / name)
-    real_trace = stages.trace_branch
-
-    def failing(*args, resume=None, **kw):
-        if resume is not None:
-            raise ValueError("a resume that fails for another reason")
-        return real_trace(*args, **kw)
-    monkeypatch.setattr(stages, "trace_branch", failing)
+    def failing(*args, **kw):          # the stage resumes through bifurc.resume
+        raise ValueError("a resume that fails for another reason")
+    monkeypatch.setattr(stages, "resume", failing)
     with pytest.raises(ValueError, match="another reason"):
         run_scene(scene, store, log=lambda _: None)
     assert (folder / "branch.npz").exists() and not (folder / "branch.npz.bad").exists()
@@ -98,7 +94,8 @@ def test_every_channel_option_survives_a_branch_file_and_a_result_json(tmp_path)
     counts, Ld, effects) and bifurc.channel.channel_of rebuilds the same channel from a
     branch file's metadata and from a result's mesh_info."""
     from bifurc.branches import problem_from_metadata, trace_branch
-    from bifurc.channel import Channel, channel_of
+    from bifurc import Channel
+    from bifurc.channel import channel_of
     from bifurc.params import make_parameters
     from continuation import Branch
     ch = Channel("coarse", Ld=20.0, wall_inertia=True)
@@ -167,7 +164,8 @@ def test_a_path_that_gives_up_saves_its_last_state(coarse, tmp_path, monkeypatch
     message names the file."""
     import bifurc.reach as reach
     from bifurc.cli import main
-    from bifurc.storage import load_state
+    import bifurc
+    from bifurc.storage import read_npz
     monkeypatch.chdir(tmp_path)
     real = reach.ContinuationParameters
 
@@ -179,10 +177,12 @@ def test_a_path_that_gives_up_saves_its_last_state(coarse, tmp_path, monkeypatch
     out = tmp_path / "s.json"
     assert main(["steady", "--re", "300", "--c-lambda", "100", "--json", str(out)]) == 2
     saved = tmp_path / "s_last.npz"
-    U, info = load_state(saved)
+    info, arrays = read_npz(saved)
     assert info["params"]["c_lambda"] == 100 and 208 < info["params"]["re"] < 300
-    assert U.size == coarse.model.n and info["mesh"]["level"] == "coarse"
+    assert arrays["U"].size == coarse.model.n and info["mesh"]["level"] == "coarse"
     assert "max_steps = 3 reached" in info["error"]
+    last = bifurc.load(saved)             # a state of the path, at its own parameters
+    assert last.par.re == info["params"]["re"] and np.array_equal(last.U, arrays["U"])
 
 
 # The two folds at c_lambda 3100 and 3200 (coarse) as the ends of the fold curves continued
@@ -215,7 +215,7 @@ def test_orbit_steps_below_the_criticality_study_are_warned(capsys):
     records the level (criticality.reliable_from_steps, checked on a real run in
     test_orbits_channel.py)."""
     from bifurc.cli import main
-    from bifurc.cli.orbit import CRITICALITY_STEPS, criticality_record
+    from bifurc.orbit_start import CRITICALITY_STEPS, criticality_record
     assert main(["orbit", "--re", "430", "--c-lambda", "100", "--steps", "20", "--mesh", "huge"]) == 2
     err = capsys.readouterr().err
     assert "warning: --steps 20 is below 40" in err and "mesh must be one of" in err

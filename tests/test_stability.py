@@ -9,7 +9,7 @@ import pytest
 import scipy.sparse as sp
 
 from bifurc.crossings import CrossingMonitor
-from bifurc.stability import Spectrum, finish_stability, spectrum, stability_events, SpectrumCache
+from bifurc.stability import EigenSolve, finish_stability, spectrum, stability_events, SpectrumCache
 from continuation import ContinuationParameters, continuation
 
 

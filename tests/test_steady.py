@@ -101,8 +101,8 @@ def test_newton_reaches_the_upper_state_near_the_fold_from_far_below(coarse):
     (a decrease of the unscaled |R|_2) refused the full step and failed in 25 iterations."""
     from channel.steady import solve_steady
     par = make_parameters(re=202.2, c_lambda=1600.0)
-    reference = coarse.steady(par, branch="upper").U              # by the path from low Re
-    guess = coarse.steady(par.replace(re=192.21), branch="upper").U
+    reference = coarse.with_parameters(par).steady(branch="upper").U              # by the path from low Re
+    guess = coarse.with_parameters(par.replace(re=192.21)).steady(branch="upper").U
     result = solve_steady(coarse.model, par, guess)
     assert result.converged and result.iterations <= 12
     assert np.max(np.abs(result.x - reference)) < 1e-7
@@ -120,7 +120,7 @@ def test_soft_wall_reached_past_its_limit_points(coarse):
     Re = 300.  Checks: converged, a collapsed but open wall (0 < y_min < 0.6) and the
     consistent energy budget closing."""
     from channel.steady import FLAT_RE
-    st = coarse.steady(make_parameters(re=300.0, c_lambda=10.0))
+    st = coarse.with_parameters(make_parameters(re=300.0, c_lambda=10.0)).steady()
     assert st.newton["start_re"] == FLAT_RE and st.newton["residual"] < 1e-11
     assert len(st.newton["folds_passed"]) >= 2 and len(st.newton["folds_passed"]) % 2 == 0
     assert st.branch == "lower" and 0.0 < st.observables["y_min"] < 0.6

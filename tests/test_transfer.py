@@ -3,7 +3,7 @@ functions it interpolates, and a start from which Newton finishes in a few itera
 import numpy as np
 import pytest
 
-from bifurc.channel import Channel
+from bifurc import Channel
 from bifurc.params import make_parameters
 from channel.steady import solve_steady
 from channel.transfer import beam_evaluation, transfer_state
@@ -61,7 +61,7 @@ def test_newton_finishes_a_moved_steady_state(meshes):
     differs from the coarse one by the statics' discretisation error only."""
     a, b = meshes
     par = make_parameters(re=150.0, c_lambda=1600.0)
-    Ua = a.steady(par).U
+    Ua = a.with_parameters(par).steady().U
     res = solve_steady(b.model, par, transfer_state(a.model, b.model, Ua))
     assert res.iterations <= 4 and res.residual < 1e-9
     oa, ob = a.observables(Ua), b.observables(res.x)
@@ -88,7 +88,7 @@ def test_the_rigid_channel_pressure_drop_follows_ld():
     """Poiseuille flow with the parallel outlet is the discrete solution: P = 12 (Lu + L + Ld)/Re."""
     ch = Channel("coarse", beam="rigid", Ld=40.0)
     par = make_parameters(re=100.0)
-    st = ch.steady(par)
+    st = ch.with_parameters(par).steady()
     assert abs(st.observables["p_upstream"] - 12 * (5 + 5 + 40) / 100) < 1e-9
 
 

@@ -7,7 +7,7 @@ the default (m = c_d = 0) leaving the massless model untouched.
 import numpy as np
 import pytest
 
-from bifurc.channel import Channel
+from bifurc import Channel
 from bifurc.cycles import ChannelDAE
 from bifurc.params import ParameterError, make_parameters
 from conftest import smooth_beam_mode

@@ -73,16 +73,14 @@ def test_the_installed_wheel_solves_a_steady_state_outside_the_source_tree(insta
         "    for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + '.'):\n"
         "        if info.name != 'bifurc.__main__':\n"
         "            importlib.import_module(info.name)\n"
-        "from bifurc.channel import Channel\n"
-        "from bifurc.params import make_parameters\n"
-        "st = Channel('coarse').steady(make_parameters(re=50.0, c_lambda=1600.0))\n"
+        "from bifurc import Channel\n"
+        "st = Channel('coarse', c_lambda=1600.0).steady(re=50.0)\n"
         "print(bifurc.__file__, st.observables['y_min'], st.newton['residual'])\n")
     out = run([str(installed["python"]), "-c", code], cwd=installed["cwd"], env=installed["env"])
     path, y_min, residual = out.split()
     assert path.startswith(str(installed["venv"]))
-    from bifurc.channel import Channel
-    from bifurc.params import make_parameters
-    here = Channel("coarse").steady(make_parameters(re=50.0, c_lambda=1600.0))
+    from bifurc import Channel
+    here = Channel("coarse", c_lambda=1600.0).steady(re=50.0)
     assert float(y_min) == pytest.approx(here.observables["y_min"], abs=1e-12) and float(residual) < 1e-9
 
 

@@ -6,13 +6,14 @@ import time
 
 from continuation import Branch
 
-from ..branches import BRANCH_HEADER, BranchRows, branch_labels, branch_summary, check_range, trace_branch
-from ..channel import Channel, channel_of
-from ..params import ParameterError, RunFailed, check_level, check_positive, parameters_from_info
+from ..api import Channel, resume
+from ..branches import BRANCH_HEADER, BranchRows, branch_labels, check_range
+from ..channel import channel_of
+from ..params import ParameterError, RunFailed, check_positive
 from ..reporting import failure_names, first_line, note
 from ..resolution import check_hopf, format_hopf_check
 from ..storage import write_json
-from .options import (check_eigen_args, eigen_args, model_args, params_from, parse_band,
+from .options import (channel_from, check_eigen_args, eigen_args, model_args, parse_band,
                       resolution_record)
 from .resume import branch_record, load_branch_file, refuse_contradictions
 
@@ -92,10 +93,9 @@ def _branch_setup(args):
         saved = load_branch_file(args.resume)
         refuse_contradictions(args, branch_record(saved), normalize={"band": parse_band})
         meta = saved.settings["metadata"]
-        par = parameters_from_info(meta["params"])
-        ch = channel_of(meta, par)
+        ch = channel_of(meta, kind=Channel)
         rec = branch_record(saved)
-        return meta.get("parameter", "re"), rec["start"], rec["stop"], par, ch, args.resume
+        return meta.get("parameter", "re"), rec["start"], rec["stop"], ch.par, ch, args.resume
     param = args.param
     start = args.start if args.start is not None else (args.re_start if param == "re" else None)
     stop = args.stop if args.stop is not None else (args.re_stop if param == "re" else None)
@@ -107,11 +107,10 @@ def _branch_setup(args):
     check_range(param, start, stop, outside_range=args.outside_range)
     if not check_positive("ds", args.ds) >= 1e-5:
         raise ParameterError(f"ds must be >= 1e-05, the smallest step (got {args.ds!r})")
-    par = params_from(args, re=start if param == "re" else args.re)
+    ch = channel_from(args, re=start if param == "re" else args.re)
     if param != "re":
-        par = par.replace(**{param: float(start)})
-    ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
-    return param, start, stop, par, ch, args.out or "branch.npz"
+        ch = ch.with_parameters(**{param: float(start)})
+    return param, start, stop, ch.par, ch, args.out or "branch.npz"
 
 
 def run_branch(args):
@@ -123,17 +122,19 @@ def run_branch(args):
           + f"; saved to {out} after every point", flush=True)
     print(BRANCH_HEADER.replace("         Re", f"{param:>11}"), flush=True)
     rows = BranchRows(param)
-    stability = None
-    if args.stability:
-        stability = {"nev": args.nev, "band": parse_band(args.band), "backend": args.backend}
     with failure_names(lambda: f"continuation in {param} {rows.where()}",
                        lambda: branch_saved(out, None if args.resume else t0)):
-        branch = trace_branch(ch, par, start, stop, ds=args.ds, out=out,
-                              resume=args.resume, callback=rows, store_states=args.store,
-                              log=note, stability=stability, param=param,
-                              branch=args.branch if param != "re" else None)
+        if args.resume:
+            result = resume(args.resume, callback=rows, log=note)
+        else:
+            result = ch.branch(**{param: (start, stop)}, stability=args.stability, nev=args.nev,
+                               band=parse_band(args.band), backend=args.backend, ds=args.ds,
+                               store=args.store, out=out, log=note, callback=rows,
+                               branch=args.branch if param != "re" else None)
+    branch = result.data
     rows(branch)                      # a resumed finished branch: all of it
-    summary = branch_summary(branch)
+    summary = result.to_json()
+    stability = branch.settings.get("metadata", {}).get("stability")
     print(f"stopped: {branch.stop_reason}")
     for sp in summary["special_points"]:
         extra = (f"  omega = {sp['omega']:.6f}  period = {sp['period']:.4f}  |Re mu| = "

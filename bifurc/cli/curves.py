@@ -32,12 +32,11 @@ import argparse
 
 from continuation.branch import goes_on
 
-from ..channel import Channel
-from ..curves import checkpoint_paths, curve_points, fold_curve_of_channel, hopf_rows, neutral_curves
-from ..params import ParameterError, check_level, check_re, make_parameters
+from ..curve_checkpoints import checkpoint_paths
+from ..params import ParameterError, check_re
 from ..resolution import check_curve_points
 from ..storage import write_json
-from .options import model_args, parse_band, resolution_record
+from .options import channel_from, model_args, parse_band, resolution_record
 from .resume import refuse_contradictions
 
 __all__ = ["add_commands", "run_foldcurve", "run_neutral"]
@@ -106,10 +105,6 @@ def add_commands(sub):
     p.set_defaults(run=run_neutral)
 
 
-def _params(args, c_lambda, re=200.0):
-    return make_parameters(re=re, c_lambda=c_lambda, p_e=args.p_e, law=args.law, outlet=args.outlet,
-                           wall_mass=args.wall_mass, wall_damping=args.wall_damping,
-                           outside_range=args.outside_range)
 
 
 def _max_steps(args):
@@ -118,8 +113,9 @@ def _max_steps(args):
     return int(args.max_steps)
 
 
-def _channel(args, par):
-    return Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
+def _channel(args, c_lambda, re=200.0):
+    """The problem of a curves run: the model options, c_lambda of the trace, Re."""
+    return channel_from(args, re=re, c_lambda=float(c_lambda))
 
 
 _RUN_KEYS = {"foldcurve": ("c_lambda_start", "c_lambda_stop", "re_start", "re_stop", "ds",
@@ -200,8 +196,9 @@ def _progress(kind):
     return callback
 
 
-def _report(result, kind, args):
-    curves = [curve_points(b, kind) for b in result["curves"]]
+def _report(summary):
+    """Print the curves, special points and cost of a curves run's summary (Curves.summary)."""
+    curves = summary["curves"]
     for i, c in enumerate(curves):
         pts = c["points"]
         print(f"curve {i}: {len(pts)} points, c_lambda {pts[0]['c_lambda']:.6g} -> "
@@ -216,7 +213,7 @@ def _report(result, kind, args):
             l1 = [q["l1"] for q in pts]
             print(f"  l1 {min(l1):.4e} - {max(l1):.4e} (first point {l1[0]:.6e}; "
                   f"{'supercritical' if max(l1) < 0 else 'subcritical' if min(l1) > 0 else 'both'})")
-    for sp in result["special_points"]:
+    for sp in summary["special_points"]:
         extra = f"  omega = {sp['omega']:.6f}" if "omega" in sp else ""
         if "omega2" in sp:
             extra += f" and {sp['omega2']:.6f} (curves {sp['curves'][0]}, {sp['curves'][1]})"
@@ -226,14 +223,10 @@ def _report(result, kind, args):
             extra += f"  l1 {sp['l1']:.3e}"
         print(f"  {sp['name']:12s} curve {sp['curve']}: c_lambda = {sp['c_lambda']:.6f}  "
               f"Re = {sp['re']:.6f}{extra}  {'located' if sp['converged'] else 'NOT converged'}")
-    cost = {"accepted_points": result["accepted_points"], "lu": result["lu"],
-            "lu_per_point": result["lu_per_point"], "seconds_per_point": result["seconds_per_point"],
-            "curve_seconds": result["curve_seconds"], "seconds": result["seconds"]}
+    cost = summary["cost"]
     print(f"  {cost['accepted_points']} accepted curve points, {cost['lu']} LU "
           f"({cost['lu_per_point']:.2f} per point), {cost['seconds_per_point']:.1f} s per point "
           f"({cost['curve_seconds']:.0f} s of curves over all runs; this run {cost['seconds']:.1f} s)")
-    summary = {"curves": curves, "special_points": result["special_points"], "cost": cost}
-    return summary
 
 
 def _finish(args, command, summary):
@@ -253,24 +246,21 @@ def _finish(args, command, summary):
 
 def run_foldcurve(args):
     stem = _start_run(args, "foldcurve", ("c_lambda_start", "c_lambda_stop"))
-    par = _params(args, args.c_lambda_start)
-    ch = _channel(args, par)
+    ch = _channel(args, args.c_lambda_start)
+    par = ch.par
     print(f"fold curves, c_lambda {args.c_lambda_start:g} -> {args.c_lambda_stop:g}, p_e = {par.p_e:g}, "
           f"outlet = {par.outlet}, mesh = {ch.level} ({ch.model.n} dofs)")
-    result = fold_curve_of_channel(ch, par, args.c_lambda_start, args.c_lambda_stop,
-                                   re_start=args.re_start, re_stop=args.re_stop, ds=args.ds,
-                                   callback=_progress("fold"), checkpoint=stem,
-                                   stop_at_cusp=bool(args.stop_at_cusp),
-                                   max_steps=_max_steps(args),
-                                   log=lambda m: print(m, file=sys.stderr))
+    curves = ch.fold_curves((args.c_lambda_start, args.c_lambda_stop), re=(args.re_start, args.re_stop),
+                            ds=args.ds, max_steps=_max_steps(args), stop_at_cusp=bool(args.stop_at_cusp),
+                            checkpoint=stem, callback=_progress("fold"),
+                            log=lambda m: print(m, file=sys.stderr))
+    summary = curves.summary
     print("one-parameter folds at c_lambda = %g: %s" % (args.c_lambda_start,
-                                                         ", ".join(f"Re = {r:.6f}" for r in result["folds"])))
-    for check in result["fold_check"]:
+                                                         ", ".join(f"Re = {f['re']:.6f}" for f in summary["folds"])))
+    for check in summary["fold_check"]:
         print(f"  fold Re = {check['re']:.8f}: curve at c_lambda = {args.c_lambda_start:g} gives "
               f"Re = {check['curve_re']:.8f} (difference {check['difference']:.2e})")
-    summary = _report(result, "fold", args)
-    summary["folds"] = [{"re": r, "c_lambda": args.c_lambda_start} for r in result["folds"]]
-    summary["fold_check"] = result["fold_check"]
+    _report(summary)
     return _finish(args, "foldcurve", summary)
 
 
@@ -295,31 +285,26 @@ def run_neutral(args):
             backend = "slepc"
         except ImportError:
             backend = "arpack"
-    par = _params(args, args.c_lambda, re=args.re_start)
     band = parse_band(args.band)
-    zero_hopf = None
-    if getattr(args, "zero_hopf", False):
-        if not (isinstance(args.zero_hopf_nev, int) and args.zero_hopf_nev >= 1):
-            raise ParameterError(f"--zero-hopf-nev must be >= 1 (got {args.zero_hopf_nev!r})")
-        zero_hopf = {"nev": args.zero_hopf_nev, "backend": backend}
-    ch = _channel(args, par)
+    if getattr(args, "zero_hopf", False) and not (isinstance(args.zero_hopf_nev, int) and args.zero_hopf_nev >= 1):
+        raise ParameterError(f"--zero-hopf-nev must be >= 1 (got {args.zero_hopf_nev!r})")
+    ch = _channel(args, args.c_lambda, re=args.re_start)
     print(f"neutral curves from the {args.branch} branch at c_lambda = {args.c_lambda:g}, "
           f"Re {args.re_start:g} -> {args.re_stop:g}, mesh = {ch.level} ({ch.model.n} dofs)")
-    result = neutral_curves(ch, par, args.c_lambda, args.re_start, args.re_stop, label=args.branch,
-                            c_lambda_range=_range(args.c_lambda_range), re_max=args.re_max,
-                            ds=args.ds, max_steps=_max_steps(args),
-                            stability={"nev": args.nev, "band": band, "backend": backend},
-                            callback=_progress("hopf"), log=lambda m: print(m, file=sys.stderr),
-                            checkpoint=stem, zero_hopf=zero_hopf, only=args.curve,
-                            lyapunov=bool(getattr(args, "lyapunov", False)))
+    curves = ch.neutral_curves((args.re_start, args.re_stop), _range(args.c_lambda_range), branch=args.branch,
+                               re_max=args.re_max, ds=args.ds, max_steps=_max_steps(args), nev=args.nev,
+                               band=band, backend=backend, zero_hopf=bool(getattr(args, "zero_hopf", False)),
+                               zero_hopf_nev=args.zero_hopf_nev, lyapunov=bool(getattr(args, "lyapunov", False)),
+                               checkpoint=stem, only=args.curve, callback=_progress("hopf"),
+                               log=lambda m: print(m, file=sys.stderr))
+    summary = curves.summary
     print("Hopf points at c_lambda = %g: %s" % (args.c_lambda, ", ".join(
-        f"Re = {r:.6f} (omega {w:.6f})" for r, w in result["hopf"]) or "none"))
-    summary = _report(result, "hopf", args)
-    summary["hopf"] = hopf_rows(result, args.c_lambda)
+        f"Re = {h['re']:.6f} (omega {h['omega']:.6f})" for h in summary["hopf"]) or "none"))
+    _report(summary)
     summary["resolution"] = resolution_record(ch, "neutral curves")
     if getattr(args, "check_resolution", False):
         summary["resolution"]["check"] = check_curve_points(
-            ch, par, result["curves"], saved=_saved_check(args.out),
+            ch, ch.par, curves.result["curves"], saved=_saved_check(args.out),
             on_row=lambda rows: _save_check(args.out, rows))
     return _finish(args, "neutral", summary)
 

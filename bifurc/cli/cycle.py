@@ -7,12 +7,13 @@ import time
 
 import numpy as np
 
-from ..channel import Channel, channel_of
-from ..cycles import START_AMPLITUDE, START_BAND, load_checkpoint_meta, run_cycle
-from ..params import ParameterError, check_level, check_positive, parameters_from_info
+from ..api import Channel, resume
+from ..channel import channel_of
+from ..cycles import START_AMPLITUDE, START_BAND, load_checkpoint_meta
+from ..params import ParameterError, check_positive
 from ..reporting import failure_names, note
 from ..storage import write_json
-from .options import model_args, params_from, parse_band, print_table
+from .options import channel_from, model_args, parse_band, print_table
 from .resume import cycle_record, refuse_contradictions
 
 
@@ -55,18 +56,18 @@ def _cycle_saved(path, started):
 def cycle_command(args):
     """`bifurc cycle` (arguments: add_commands above): checks, --resume refusals, one progress line per
     period on stderr, a failure message naming the checkpoint."""
-    integrate_cycle = run_cycle
     if args.resume is not None:
         meta = load_checkpoint_meta(args.resume)
         refuse_contradictions(args, cycle_record(meta), normalize={
             "band": lambda b: parse_band(b) if isinstance(b, str) else (float(b[0]), int(b[1]))})
-        par = parameters_from_info(meta["params"])
-        ch = channel_of(meta, par)
+        ch = channel_of(meta, kind=Channel)
+        par = ch.par
         branch, out = meta["branch"], args.resume
     else:
         if args.re is None:
             raise ParameterError("cycle needs --re (or --resume FILE)")
-        par = params_from(args)
+        ch = channel_from(args)
+        par = ch.par
         if args.branch not in ("upper", "lower"):
             raise ParameterError(f"branch must be upper or lower (got {args.branch!r})")
         if args.start not in ("perturb", "hopf"):
@@ -86,7 +87,6 @@ def cycle_command(args):
             raise ParameterError(f"periods must be >= 1 (got {args.periods})")
         if args.t_end is not None:
             check_positive("t_end", args.t_end)
-        ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
         branch, out = args.branch, args.out or "cycle.npz"
     state = {"t": 0.0, "steps": 0, "line": time.perf_counter(), "started": args.resume is not None}
 
@@ -107,12 +107,14 @@ def cycle_command(args):
     with failure_names(lambda: (f"time integration at t = {state['t']:.6g} ({where})" if state["started"]
                                 else f"start state of the cycle ({where})"),
                        lambda: _cycle_saved(out, state["started"])):
-        summary, result = integrate_cycle(ch, par, branch=args.branch, start=args.start, dt=args.dt,
-                                          periods=args.periods, t_end=args.t_end, out=out,
-                                          resume=args.resume, callback=step, log=note,
-                                          on_period=period, amplitude=args.amplitude or START_AMPLITUDE,
-                                          band=parse_band(args.band) if args.band else START_BAND, omega=args.omega)
-    s = summary
+        if args.resume is not None:
+            result = resume(args.resume, callback=step, log=note, on_period=period)
+        else:
+            result = ch.cycle(branch=args.branch, start=args.start, dt=args.dt, periods=args.periods,
+                              t_end=args.t_end, out=out, callback=step, log=note, on_period=period,
+                              amplitude=args.amplitude or START_AMPLITUDE,
+                              band=parse_band(args.band) if args.band else START_BAND, omega=args.omega)
+    s = result.summary
     rows = [("state", s["state"]), ("stop reason", s["stop_reason"]), ("cycles", s["cycles"]),
             ("period", s["period"]), ("amplitude of p_mid", s["amplitude_p_mid"]),
             ("mean p_mid", s["mean_p_mid"]),

@@ -4,9 +4,9 @@ from __future__ import annotations
 import os
 import time
 
-from ..branches import BRANCH_HEADER, BranchRows, branch_summary, trace_branch
-from ..channel import Channel, steady_summary
-from ..params import check_level, make_parameters
+from ..api import Channel
+from ..branches import BRANCH_HEADER, BranchRows
+from ..params import check_level
 from ..reporting import failure_names
 from ..storage import write_json
 from .branch import branch_saved, check_finished
@@ -25,11 +25,10 @@ def run_demo(args):
     """The built-in default job on the given mesh (coarse): steady states at c_lambda = 1600
     for Re = 150 ... 200, then the steady branch from Re = 195 to 210 through both limit
     points; tables, two figures and a JSON summary in --out."""
-    from ..plotting import plot_branch, plot_steady_states
+    from ..plotting import plot_steady_states
     level = check_level(args.mesh)
-    par0 = make_parameters(re=195.0, c_lambda=1600.0, outlet=args.outlet)
+    ch = Channel(level, re=195.0, c_lambda=1600.0, outlet=args.outlet)
     os.makedirs(args.out, exist_ok=True)
-    ch = Channel(level)
     t0 = time.perf_counter()
     states, U = [], None
     print(f"steady states, c_lambda = 1600, mesh {level} ({ch.model.n} dofs)")
@@ -37,7 +36,7 @@ def run_demo(args):
     for re in (150.0, 175.0, 190.0, 195.0, 200.0):
         with failure_names(f"demo: steady state at Re = {re:g}, c_lambda = 1600, mesh {level}",
                            lambda: "nothing was saved yet"):
-            st = ch.steady(par0.replace(re=re), guess=U)
+            st = ch.steady(re, guess=U)
         U = st.U
         states.append(st)
         o, e = st.observables, st.energy
@@ -51,14 +50,14 @@ def run_demo(args):
     rows = BranchRows()
     with failure_names(lambda: f"demo: continuation in Re {rows.where()}",
                        lambda: branch_saved(out, t0, resume_with="bifurc branch --resume")):
-        branch = trace_branch(ch, par0, 195.0, 210.0, ds=0.5, out=out, callback=rows)
-    rows(branch)
-    check_finished(branch, "re", 210.0, out)
-    bs = branch_summary(branch)
+        result = ch.branch(re=(195.0, 210.0), ds=0.5, out=out, callback=rows)
+    rows(result.data)
+    check_finished(result.data, "re", 210.0, out)
+    bs = result.to_json()
     for sp in bs["special_points"]:
         print(f"  {sp['kind']} at Re = {sp['re']:.6f} (y_min = {sp['y_min']:.6f})")
-    fig2 = plot_branch(branch, os.path.join(args.out, "demo_branch.png"))
-    summary = {"mesh": ch.mesh_info(), "states": [steady_summary(ch, s) for s in states],
+    fig2 = result.plot(os.path.join(args.out, "demo_branch.png"))
+    summary = {"mesh": ch.mesh_info(), "states": [s.to_json() for s in states],
                "branch": bs, "figures": [fig1, fig2], "total_s": time.perf_counter() - t0}
     path = os.path.join(args.out, "demo.json")
     write_json(path, summary)

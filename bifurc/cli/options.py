@@ -8,9 +8,11 @@ from contextlib import contextmanager
 
 from channel.mesh import LEVELS
 
-from ..params import ParameterError, make_parameters
+from ..api import Channel
+from ..params import ParameterError, check_band, check_level, make_parameters
 from ..resolution import resolution_note, validity
-from ..storage import save_state
+from ..results import state_of
+from ..storage import write_npz
 
 
 class Parser(argparse.ArgumentParser):
@@ -55,10 +57,11 @@ def parse_band(text):
         w, n = float(w), int(n)
     except ValueError:
         raise ParameterError(f"band must be OMEGA_MAX,N_TARGETS, e.g. 1.5,3 (got {text!r})") from None
-    if not (0 <= w < 1e6 and 1 <= n <= 50) or (w > 0 and n < 2):
-        raise ParameterError(f"band needs 0 <= omega_max < 1e6 and N_TARGETS in [1, 50] (>= 2 if "
-                             f"omega_max > 0); got {text!r}")
-    return (w, n)
+    try:
+        return check_band((w, n))
+    except ParameterError:
+        raise ParameterError(f"band needs 0 <= OMEGA_MAX < 1e6 and N_TARGETS in [1, 50] (>= 2 if "
+                             f"OMEGA_MAX > 0); got {text!r}") from None
 
 
 def check_eigen_args(args):
@@ -69,12 +72,20 @@ def check_eigen_args(args):
     parse_band(args.band)
 
 
-def params_from(args, re=None):
-    return make_parameters(re=args.re if re is None else re, c_lambda=args.c_lambda,
-                           p_e=args.p_e, law=args.law, outlet=args.outlet,
-                           wall_mass=getattr(args, "wall_mass", 0.0),
-                           wall_damping=getattr(args, "wall_damping", 0.0),
-                           outside_range=getattr(args, "outside_range", False))
+def channel_from(args, re=None, **changes):
+    """The problem of a command (bifurc.Channel) from its model options: mesh level and
+    parameters, Re = re (default --re) and `changes` (e.g. c_lambda=...)."""
+    par = params_from(args, re, **changes)
+    return Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0).with_parameters(par)
+
+
+def params_from(args, re=None, **changes):
+    given = dict(re=args.re if re is None else re, c_lambda=getattr(args, "c_lambda", None),
+                 p_e=args.p_e, law=args.law, outlet=args.outlet,
+                 wall_mass=getattr(args, "wall_mass", 0.0), wall_damping=getattr(args, "wall_damping", 0.0),
+                 outside_range=getattr(args, "outside_range", False))
+    given.update(changes)
+    return make_parameters(**given)
 
 
 def print_table(title, rows):
@@ -98,8 +109,8 @@ def keep_last_state(ch, args):
             raise
         U, at = last
         path = (os.path.splitext(args.json)[0] if args.json else "steady") + "_last.npz"
-        save_state(path, U, {"what": "last state of the path to a steady state", "error": str(err),
-                             "params": ch.params_info(at), "mesh": ch.mesh_info()})
+        state = state_of(ch.with_parameters(at), U, "last state of the path to a steady state")
+        write_npz(path, {**state.to_json(), "error": str(err)}, U=U)
         raise ParameterError(f"{err}; the path's last state (Re = {at.re:.7g}, p_e = {at.p_e:g}) "
                              f"is saved in {path}") from None
 

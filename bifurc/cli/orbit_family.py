@@ -17,7 +17,7 @@ import numpy as np
 from solvers.orbit_events import crossing_value, load_family, save_family
 from solvers.orbits import OrbitStats, Trajectory
 
-from ..channel import Channel
+from ..api import Channel
 from ..orbits import (ChannelOrbitProblem, channel_family, family_checkpoint_path, load_orbit_file,
                       orbit_cost)
 from ..params import ParameterError, check_level, parameters_from_info

@@ -2,8 +2,7 @@
 Re (bifurc.cli.orbit_family): every converged orbit is described, printed and written."""
 from __future__ import annotations
 
-from ..cycles import ChannelDAE
-from ..orbits import describe_orbit, save_orbits, steady_near
+from ..orbit_start import OrbitRecord, multiplier_settings
 from ..storage import write_json
 
 
@@ -41,35 +40,27 @@ def print_orbit_table(rows):
 
 def multiplier_options(args):
     """solve_orbit's method and multiplier options from --method, --multipliers and
-    --multiplier-radius."""
-    return dict(n_multipliers=args.multipliers, multiplier_radius=args.multiplier_radius or None,
-                method=args.method)
+    --multiplier-radius (bifurc.orbit_start.multiplier_settings)."""
+    return multiplier_settings(args.multipliers, args.multiplier_radius, args.method)
 
 
-class OrbitRun:
-    """The rows of a run and its files: the orbit file --out and --json, rewritten after every
-    orbit (`out` is the JSON summary; its "orbits" list is the rows)."""
+class OrbitRun(OrbitRecord):
+    """The orbit record of a command (bifurc.orbit_start.OrbitRecord) with its files: the orbit
+    file --out and --json, rewritten after every orbit, and each orbit's row printed."""
 
     def __init__(self, args, channel, problem, out, U_steady, series=(), U0s=(), walls=()):
-        self.args, self.ch, self.problem, self.out = args, channel, problem, out
-        self.rows, self.series, self.U0s, self.walls = out["orbits"], list(series), list(U0s), list(walls)
-        self.steady = [U_steady]       # the steady state at the last orbit's p: the next Newton guess
+        super().__init__(channel, problem.base, out, U_steady, series, U0s, walls)
+        self.args = args
 
     def record(self, traj, multipliers, kind, cost):
-        parp = self.problem.par(traj.p)
-        self.steady.append(steady_near(self.ch, parp, self.steady[-1]))
-        row, s = describe_orbit(self.ch, parp, traj, multipliers, self.steady[-1])
-        row.update(kind=kind, cost=cost)
-        self.rows.append(row)
-        self.series.append(s)
-        self.U0s.append(traj.states[0])
-        self.walls.append(ChannelDAE(self.ch, parp).wall(self.steady[-1]))
+        row = super().record(traj, multipliers, kind, cost)
         print_orbit(row)
         self.write()
+        return row
 
     def write(self):
         if self.args.out:
-            save_orbits(self.args.out, self.ch, self.rows, self.series, self.U0s, self.walls, self.out)
+            self.result().save(self.args.out)
         if self.args.json:
             write_json(self.args.json, self.out)
 
@@ -79,4 +70,3 @@ def finish_run(run):
     print_orbit_table(run.rows)
     run.write()
     return 0
-

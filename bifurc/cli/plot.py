@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import os
 
-from ..flow import DEFAULT_X_RANGE, file_state, plot_flow, to_vtk
+from ..loading import load
+from ..flow import DEFAULT_X_RANGE
 from ..params import ParameterError
 from ..reporting import first_line, note
+from ..results import Cycle, Orbit, Point, Spectrum, SteadyState
 
 
 def add_commands(sub):
@@ -49,41 +51,42 @@ def run_plot(args):
         for option in ("index", "vtk"):
             if getattr(args, option) is not None:
                 raise ParameterError(f"--{option} needs --flow")
-        return _plot_file(args)
     x_range = _x_range(args.x_range)
     if args.vtk and not args.vtk.endswith((".vtu", ".pvd")):
         raise ParameterError(f"vtk must be a .vtu (one state) or .pvd (a time series) file (got {args.vtk!r})")
     try:
-        channel, U, par, what, series = file_state(args.file, args.index)
-    except ValueError as err:
-        raise ParameterError(f"plot --flow: {first_line(err)}") from None
+        result = load(args.file)
+    except ParameterError as err:
+        raise ParameterError(f"plot: {first_line(err)}") from None
     except Exception as err:        # not a file of bifurc, unreadable
-        raise ParameterError(f"plot --flow: cannot read a state from {args.file} (a branch, orbit, "
-                             f"cycle or state file is needed): {type(err).__name__}: {first_line(err)[:160]}") from None
-    if args.vtk and args.vtk.endswith(".pvd") and series is None:
-        raise ParameterError(f"{args.file} holds one state ({what}): write it as .vtu")
+        why = "not a numpy .npz file" if "pickled" in str(err) else first_line(err)[:160]
+        raise ParameterError(f"plot: cannot read {args.file} (a file of bifurc is needed: a branch, "
+                             f"curves, orbit, cycle or state file): {type(err).__name__}: {why}") from None
+    if not args.flow:
+        out = args.out or os.path.splitext(args.file)[0] + ".png"
+        try:
+            path = result.plot(out)
+        except Exception as err:        # a bad --out, a result without points
+            raise ParameterError(f"plot: cannot plot {args.file}: {type(err).__name__}: "
+                                 f"{first_line(err)[:160]}") from None
+        print(f"wrote {path}")
+        return 0
+    if not hasattr(result, "plot_flow"):
+        raise ParameterError(f"plot --flow: {args.file} holds no state ({result.kind}: {result.describe()})")
+    single = isinstance(result, (SteadyState, Cycle, Point))
+    if single and args.index is not None:
+        raise ParameterError(f"plot --flow: {args.file} holds one state ({result.describe()}): no --index")
+    if args.vtk and args.vtk.endswith(".pvd") and not isinstance(result, (Orbit, Point, Spectrum)):
+        raise ParameterError(f"{args.file} holds one state at a time ({result.describe()}): write it as .vtu")
     out = args.out or os.path.splitext(args.file)[0] + "_flow.png"
-    plot_flow(channel, U, out, x_range=x_range,
-              title=f"{what}, c_lambda = {par.c_lambda:g}, mesh {channel.level}")
+    try:
+        result.plot_flow(out, index=args.index, x_range=x_range)
+    except (ValueError, IndexError) as err:
+        raise ParameterError(f"plot --flow: {first_line(err)}") from None
     print(f"wrote {out}")
     if args.vtk:
-        if args.vtk.endswith(".pvd"):
-            note(f"recomputing the period of {what} ...")
-            states, times = series()
-            to_vtk(channel, states, args.vtk, times=times)
-        else:
-            to_vtk(channel, U, args.vtk)
+        if args.vtk.endswith(".pvd") and isinstance(result, Orbit):
+            note(f"recomputing the period of orbit {args.index or 0} ...")
+        result.to_vtk(args.vtk, index=args.index)
         print(f"wrote {args.vtk}")
-    return 0
-
-
-def _plot_file(args):
-    from ..plotting import plot_file        # matplotlib's pyplot: loaded only to draw
-    try:
-        path = plot_file(args.file, args.out)
-    except Exception as err:        # unreadable file, another kind of file, bad --out
-        why = "not a numpy .npz file" if "pickled" in str(err) else first_line(err)[:160]
-        raise ParameterError(f"plot: cannot plot {args.file} (a branch file, cycle checkpoint, "
-                             f"orbit file or curves file is needed): {type(err).__name__}: {why}") from None
-    print(f"wrote {path}")
     return 0

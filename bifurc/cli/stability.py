@@ -1,15 +1,12 @@
 """`bifurc stability`: the leading eigenvalues of one steady state and the verdict."""
 from __future__ import annotations
 
-from ..channel import Channel
-from ..params import ParameterError, check_level
-from ..problem import ChannelProblem
-from ..reach import steady_at
+from ..params import ParameterError
 from ..reporting import failure_names, note
 from ..resolution import check_eigenvalues, nearest_hopf
-from ..stability import DEFAULT_STRATEGY, spectrum
+from ..stability import DEFAULT_STRATEGY
 from ..storage import write_json
-from .options import (check_eigen_args, eigen_args, keep_last_state, model_args, params_from,
+from .options import (channel_from, check_eigen_args, eigen_args, keep_last_state, model_args,
                       parse_band, resolution_record)
 
 
@@ -27,18 +24,17 @@ def add_commands(sub):
 
 
 def run_stability(args):
-    par = params_from(args)
+    ch = channel_from(args)
+    par = ch.par
     check_eigen_args(args)
     if args.branch not in (None, "upper", "intermediate", "lower"):
         raise ParameterError(f"branch must be one of upper, intermediate, lower (got {args.branch!r})")
-    ch = Channel(check_level(args.mesh), wall_inertia=par.wall_mass > 0)
     where = f"Re = {par.re:g}, c_lambda = {par.c_lambda:g}, p_e = {par.p_e:g}, mesh {ch.level}"
     with keep_last_state(ch, args), failure_names(
             f"steady state at {where}" + (f", {args.branch} branch" if args.branch else "")):
-        U, label, _ = steady_at(ch, par, args.branch, log=note)
-    args.branch = label
-    record = {"branch": label, "params": ch.params_info(par), "mesh": ch.mesh_info(),
-              "observables": ch.observables(U)}
+        st = ch.steady(branch=args.branch, log=note)
+    label = st.branch
+    record = {}
     w, n = parse_band(args.band)
     note(f"eigen solve: band 0 <= Im mu <= {w:g}, at least {args.nev} eigenvalues per shift "
          f"(strategy {DEFAULT_STRATEGY}), {ch.model.n} dofs ...")
@@ -46,15 +42,15 @@ def run_stability(args):
     def saved():
         if not args.json:
             return "nothing was saved"
-        write_json(args.json, {**record, "eigenvalues": None, "eigen_solve": "failed"})
+        write_json(args.json, {**st.to_json(), "eigenvalues": None, "eigen_solve": "failed"})
         return f"the steady state is saved in {args.json}"
     with failure_names(f"eigen solve at {where}, {label} branch (band {args.band}, nev {args.nev}, "
                        f"backend {args.backend})", saved):
-        sp = spectrum(ChannelProblem(ch, par), U, par.re, nev=args.nev, band=(w, n),
-                      backend=args.backend)
+        result = st.spectrum(nev=args.nev, band=(w, n), backend=args.backend)
+    sp = result.solve
     note(f"eigen solve done: {len(sp.eigenvalues)} eigenvalues in {sp.seconds:.1f} s")
     verdict = "stable" if sp.stable else f"unstable ({sp.unstable_count} eigenvalues with Re mu > 0)"
-    print(f"linear stability, {args.branch} branch, Re = {par.re:g}, c_lambda = {par.c_lambda:g}, "
+    print(f"linear stability, {label} branch, Re = {par.re:g}, c_lambda = {par.c_lambda:g}, "
           f"mesh = {ch.level} ({ch.model.n} dofs), backend {sp.backend}")
     print(f"  band searched: {sp.band}")
     print(f"  {'Re mu':>12} {'Im mu':>12} {'residual':>10}  solved for")
@@ -68,7 +64,7 @@ def run_stability(args):
     resolution = resolution_record(ch, "eigenvalues")
     if getattr(args, "check_resolution", False):
         with failure_names(f"--check-resolution of the eigenvalues at {where}", saved):
-            check = check_eigenvalues(ch, par, U, sp.eigenvalues, log=note)
+            check = check_eigenvalues(ch, par, st.U, sp.eigenvalues, log=note)
         resolution["check"] = check
         for row in check["eigenvalues"]:
             print(f"  resolution check on {check['rung']} ({check['dofs']} dofs): "
@@ -76,12 +72,10 @@ def run_stability(args):
                   f"{row['rung_mu'][1]:+.6f}i (d Re mu {row['d_real']:+.2e}, d Im mu {row['d_imag']:+.2e})")
     if getattr(args, "hopf", False):
         with failure_names(f"--hopf at {where}", saved):
-            record["hopf"] = nearest_hopf(ch, par, U, sp.eigenvalues, log=note)
+            record["hopf"] = nearest_hopf(ch, par, st.U, sp.eigenvalues, log=note)
         _print_nearest_hopf(record["hopf"])
     if args.json:
-        write_json(args.json, {"eigenvalues": sp.as_list(), "unstable_count": sp.unstable_count,
-                               "stable": sp.stable, "band": sp.band, "backend": sp.backend,
-                               "seconds": sp.seconds, **record, "resolution": resolution})
+        write_json(args.json, {**result.to_json(), **record, "resolution": resolution})
     return 0
 
 

@@ -3,11 +3,11 @@ from __future__ import annotations
 
 from channel.mesh import LEVELS
 
-from ..channel import Channel, steady_summary
+from ..api import Channel
 from ..params import ParameterError, check_level
 from ..reporting import failure_names, first_line, note
-from ..storage import save_state, write_json
-from .options import keep_last_state, model_args, params_from, print_table
+from ..storage import write_json
+from .options import channel_from, keep_last_state, model_args, print_table
 
 
 def add_commands(sub):
@@ -43,14 +43,13 @@ def run_mesh(args):
 
 
 def run_steady(args):
-    par = params_from(args)
-    level = check_level(args.mesh)
-    ch = Channel(level, wall_inertia=par.wall_mass > 0)
+    ch = channel_from(args)
+    par, level = ch.par, ch.level
     with keep_last_state(ch, args), failure_names(
             f"steady state at Re = {par.re:g}, c_lambda = {par.c_lambda:g}, p_e = {par.p_e:g}, "
             f"mesh {level}" + (f", {args.branch} branch" if args.branch else "")):
-        st = ch.steady(par, log=note, branch=args.branch)
-    s = steady_summary(ch, st)
+        st = ch.steady(log=note, branch=args.branch)
+    s = st.to_json()
     folds = ", ".join(f"{r:.6g}" for r in st.newton["folds_passed"]) or "none"
     print_table(f"steady state, Re = {par.re:g}, c_lambda = {par.c_lambda:g}, p_e = {par.p_e:g}, "
                  f"law = {par.law}, outlet = {par.outlet}, mesh = {level} ({s['mesh']['dofs']} dofs)",
@@ -70,8 +69,7 @@ def run_steady(args):
     if args.json:
         write_json(args.json, s)
     if args.out:
-        save_state(args.out, st.U, {"what": f"steady state, {st.branch} branch, Re = {par.re:g}",
-                                    "params": s["params"], "mesh": s["mesh"], "channel": ch.spec})
+        st.save(args.out)
         print(f"wrote {args.out} (bifurc plot {args.out} --flow)")
     return 0
 

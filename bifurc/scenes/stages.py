@@ -1,18 +1,21 @@
 """The stages of a scene (bifurc.scenes): which a scene needs, and what each computes.
 
-    steady     steady states at [steady] re (bifurc.channel.Channel.steady)
+    steady     steady states at [steady] re (bifurc.Channel.steady)
     branch     the steady branch [branch] re_start -> re_stop through the limit points
-               (bifurc.branches.trace_branch), with eigenvalues at every point when the
+               (bifurc.Channel.branch), with eigenvalues at every point when the
                scene asks for stability or hopf; all states kept (for energy, figures)
     folds      the limit points of the branch
     stability  unstable count and leading eigenvalues along the branch, its crossings
     hopf       the Hopf points located on the branch (bifurc.crossings)
     energy     the energy budget P, F, D at [energy] points = [[Re, branch], ...]
-    foldcurve  limit-point curves in (Re, c_lambda) (bifurc.curves.fold_curve_of_channel)
-    neutral    neutral curves from the Hopf points of a trace (bifurc.curves.neutral_curves)
-    cycle      a time integration to a limit cycle (bifurc.cycles.run_cycle)
-    orbit      a periodic orbit with its Floquet multipliers (bifurc.orbits)
-    figures    PNGs of the stages above that have one
+    foldcurve  limit-point curves in (Re, c_lambda) (bifurc.Channel.fold_curves)
+    neutral    neutral curves from the Hopf points of a trace (bifurc.Channel.neutral_curves)
+    cycle      a time integration to a limit cycle (bifurc.Channel.cycle)
+    orbit      a periodic orbit with its Floquet multipliers (bifurc.Channel.orbit)
+    figures    PNGs of the stages above that have one (the results' plot, bifurc.plotting
+               for the figures that combine several)
+
+The stages compute through the API (bifurc.api, bifurc.results) only.
 
 Each compute function gets the context (scene, channel), its planned stage (inputs,
 folder) and its upstream results; it returns the JSON result and may leave files in its
@@ -21,25 +24,17 @@ folder (listed in result["files"] / result["figures"]).  All quantities dimensio
 from __future__ import annotations
 
 import os
-from types import SimpleNamespace
 
 import numpy as np
 
-from continuation import Branch
-
-from ..branches import BranchRows, branch_summary, state_at, trace_branch
-from ..channel import Channel, steady_summary
-from ..curves import curve_points, fold_curve_of_channel, hopf_rows, neutral_curves
-from ..cycles import ChannelDAE, run_cycle
-from ..orbits import (ChannelOrbitProblem, channel_cycle_from_hopf, channel_orbit, describe_orbit,
-                      hopf_point_from_spectrum, map_hopf_state, orbit_cost, save_orbits,
-                      steady_near)
+from .. import plotting
+from ..api import Channel, resume
+from ..loading import load
+from ..branches import BranchRows
 from ..params import RunFailed, make_parameters
-from ..problem import ChannelProblem
-from ..reach import steady_at
+from ..results import state_of
 from ..resolution import (check_curve_points, check_hopf, check_leading_hopf, format_hopf_check,
                           resolution_note)
-from ..stability import spectrum
 
 WALL_OMEGA = 0.5       # complex pairs above this frequency are wall modes
 
@@ -58,8 +53,13 @@ class StageContext:
         kw.update(changes)
         return make_parameters(**kw)
 
+    def problem(self, re=200.0, level=None, **changes):
+        """The scene's problem (bifurc.Channel on `level`) at Re = re and its parameters
+        with `changes`."""
+        return self.channel(level).with_parameters(self.par(re, **changes))
+
     def channel(self, level=None):
-        """bifurc.channel.Channel on `level` (default: the scene's mesh); the effect switches
+        """bifurc.Channel on `level` (default: the scene's mesh); the effect switches
         convection and beam are passed only when they differ from the defaults (True, "elastic")."""
         level = level or self.scene.mesh
         if level not in self._channels:
@@ -74,16 +74,16 @@ class StageContext:
 
 
 def _branch_file(upstream):
-    return Branch.load(os.path.join(upstream["branch"][1], "branch.npz"))
+    return load(os.path.join(upstream["branch"][1], "branch.npz"))
 
 
 def compute_steady(ctx, st, up):
-    ch, label = ctx.channel(), st.inputs["branch"] or None
+    label = st.inputs["branch"] or None
     rows, states, guess = [], [], None
     for re in st.inputs["re"]:
-        s = ch.steady(ctx.par(re), guess=guess if label is None else None, branch=label, log=ctx.log)
+        s = ctx.problem(re).steady(guess=guess if label is None else None, branch=label, log=ctx.log)
         guess = s.U
-        summary = steady_summary(ch, s)
+        summary = s.to_json()
         summary.pop("timing", None)
         rows.append({"re": re, **summary})
         states.append(s.U)
@@ -95,7 +95,7 @@ def _unreadable(path, log):
     """True (and the file moved aside to PATH.bad) when the branch file at `path` cannot be
     loaded at all (cut short by a kill during the write): that alone proves it invalid."""
     try:
-        Branch.load(str(path))
+        load(str(path))
         return False
     except Exception as err:                 # noqa: BLE001 - any failure to read is "unreadable"
         bad = path.with_name(path.name + ".bad")
@@ -105,28 +105,28 @@ def _unreadable(path, log):
 
 
 def compute_branch(ctx, st, up):
-    i, ch = st.inputs, ctx.channel()
+    i = st.inputs
     path = st.folder / "branch.npz"
-    stability = None if i["stability"] is None else {
-        "nev": i["stability"]["nev"], "band": (float(i["stability"]["band"][0]), int(i["stability"]["band"][1])),
-        "backend": i["stability"]["backend"]}
-    rows, branch = BranchRows(), None
+    rows, result = BranchRows(), None
     if path.exists():                        # an unfinished stage of a killed run: resume it
         if not _unreadable(path, ctx.log):
             # a readable file is resumed, and an error while resuming is the run's error: the
             # file stays for the next attempt (it used to be deleted on any ValueError)
             ctx.log(f"  resuming the trace saved in {path}")
-            branch = trace_branch(ch, None, None, None, resume=str(path), callback=rows, log=ctx.log)
-    if branch is None:
-        branch = trace_branch(ch, ctx.par(i["re_start"]), i["re_start"], i["re_stop"], ds=i["ds"],
-                              out=str(path), store_states="all", log=ctx.log, stability=stability,
-                              callback=rows)
+            result = resume(str(path), callback=rows, log=ctx.log)
+    if result is None:
+        s = i["stability"] or {}
+        result = ctx.problem(i["re_start"]).branch(
+            re=(i["re_start"], i["re_stop"]), ds=i["ds"], out=str(path), store="all", log=ctx.log,
+            stability=i["stability"] is not None, nev=s.get("nev", 6), backend=s.get("backend", "slepc"),
+            band=(float(s["band"][0]), int(s["band"][1])) if s else (3.0, 4), callback=rows)
+    branch = result.data
     reason = branch.stop_reason
     if reason.startswith("step failed") or reason.startswith("max_steps") or reason.startswith("interrupted"):
         raise RunFailed(f"the branch stopped at Re = {branch.params[-1]:.6g} before {i['re_stop']:g}: "
                         f"{reason.splitlines()[0]}; its {len(branch)} points are in {path} (the next "
                         f"run resumes it)")
-    return {**branch_summary(branch), "files": ["branch.npz"]}
+    return {**result.to_json(), "files": ["branch.npz"]}
 
 
 def compute_folds(ctx, st, up):
@@ -176,7 +176,7 @@ def compute_hopf(ctx, st, up):
     resolution = _note(ctx, "Hopf points")
     if st.inputs.get("check_resolution"):
         rows = []
-        for sp in _branch_file(up).special_points:
+        for sp in _branch_file(up).data.special_points:
             if sp.kind == "hopf" and sp.state is not None:
                 rows.append(check_hopf(ctx.channel(), ctx.par(sp.param), sp.state, sp.param,
                                        sp.data["omega"], log=ctx.log))
@@ -187,25 +187,24 @@ def compute_hopf(ctx, st, up):
 
 
 def compute_energy(ctx, st, up):
-    ch, branch = ctx.channel(), _branch_file(up)
+    branch = _branch_file(up)
     rows = []
     for re, label in st.inputs["points"]:
-        par = ctx.par(float(re))
-        U = state_at(ch, branch, float(re), label, par)
-        e, o = ch.energy(U, par), ch.observables(U)
+        state = branch.steady(float(re), label)
+        e, o = state.energy, state.observables
         rows.append({"re": float(re), "branch": label, "y_min": o["y_min"], "y_max": o["y_max"],
                      "p_mid": o["p_mid"], "P": e["P"], "F": e["F"], "D": e["D"],
                      "imbalance": e["imbalance"], "P_reaction": e["P_reaction"],
                      "imbalance_consistent": e["imbalance_consistent"]})
         if st.inputs["stability"] is not None:
-            rows[-1].update(_spectrum_row(ch, par, U, st.inputs["stability"]))
+            rows[-1].update(_spectrum_row(state, st.inputs["stability"]))
     return {"points": rows}
 
 
-def _spectrum_row(ch, par, U, options):
-    """Unstable count, leading eigenvalue and wall mode (Re mu, Im mu) of the state U."""
-    sp = spectrum(ChannelProblem(ch, par), U, par.re, nev=options["nev"], backend=options["backend"],
-                  band=(float(options["band"][0]), int(options["band"][1])))
+def _spectrum_row(state, options):
+    """Unstable count, leading eigenvalue and wall mode (Re mu, Im mu) of the state."""
+    sp = state.spectrum(nev=options["nev"], backend=options["backend"],
+                        band=(float(options["band"][0]), int(options["band"][1])))
     mu = sp.eigenvalues
     wall = [z for z in mu if z.imag > WALL_OMEGA]
     best = max(wall, key=lambda z: z.real) if wall else None
@@ -213,38 +212,29 @@ def _spectrum_row(ch, par, U, options):
             "wall_pair": None if best is None else [float(best.real), float(best.imag)], "band": sp.band}
 
 
-def _curve_summary(result, kind, extra):
-    return {"curves": [curve_points(b, kind) for b in result["curves"]],
-            "special_points": result["special_points"],
-            "cost": {k: result[k] for k in ("accepted_points", "lu", "lu_per_point", "seconds")}, **extra}
-
-
 def compute_foldcurve(ctx, st, up):
     i = st.inputs
     c0 = i["c_lambda_start"] or ctx.scene.tables["parameters"]["c_lambda"]
-    r = fold_curve_of_channel(ctx.channel(i["mesh"]), ctx.par(i["re_start"], c_lambda=c0), c0, i["c_lambda_stop"],
-                              re_start=i["re_start"], re_stop=i["re_stop"], ds=i["ds"],
-                              max_steps=i["max_steps"], checkpoint=str(st.folder / "foldcurve"),
-                              stop_at_cusp=i["stop_at_cusp"], log=ctx.log, callback=_curve_progress(ctx, "fold"))
-    return _curve_summary(r, "fold", {"folds": [{"re": x, "c_lambda": c0} for x in r["folds"]],
-                                      "fold_check": r["fold_check"]})
+    curves = ctx.problem(i["re_start"], i["mesh"], c_lambda=c0).fold_curves(
+        (c0, i["c_lambda_stop"]), re=(i["re_start"], i["re_stop"]), ds=i["ds"], max_steps=i["max_steps"],
+        checkpoint=str(st.folder / "foldcurve"), stop_at_cusp=i["stop_at_cusp"], log=ctx.log,
+        callback=_curve_progress(ctx, "fold"))
+    return curves.summary
 
 
 def compute_neutral(ctx, st, up):
     i = st.inputs
     c0 = i["c_lambda"] or ctx.scene.tables["parameters"]["c_lambda"]
-    ch = ctx.channel(i["mesh"])
-    r = neutral_curves(ch, ctx.par(i["re_start"], c_lambda=c0), c0, i["re_start"], i["re_stop"],
-                       label=i["branch"], c_lambda_range=tuple(i["c_lambda_range"]), re_max=i["re_max"],
-                       ds=i["ds"], max_steps=i["max_steps"], log=ctx.log, checkpoint=str(st.folder / "neutral"),
-                       stability={"nev": i["nev"], "band": (float(i["band"][0]), int(i["band"][1])),
-                                  "backend": i["backend"]}, callback=_curve_progress(ctx, "hopf"),
-                       zero_hopf={"nev": 4, "backend": i["backend"]} if i["zero_hopf"] else None)
+    ch = ctx.problem(i["re_start"], i["mesh"], c_lambda=c0)
+    curves = ch.neutral_curves((i["re_start"], i["re_stop"]), tuple(i["c_lambda_range"]), branch=i["branch"],
+                               re_max=i["re_max"], ds=i["ds"], max_steps=i["max_steps"], nev=i["nev"],
+                               band=(float(i["band"][0]), int(i["band"][1])), backend=i["backend"],
+                               zero_hopf=bool(i["zero_hopf"]), checkpoint=str(st.folder / "neutral"),
+                               log=ctx.log, callback=_curve_progress(ctx, "hopf"))
     resolution = _note(ctx, "neutral curves", i["mesh"])
     if i.get("check_resolution"):
-        resolution["check"] = check_curve_points(ch, ctx.par(i["re_start"], c_lambda=c0), r["curves"])
-    return _curve_summary(r, "hopf", {"hopf": hopf_rows(r, c0),
-                                      "resolution": resolution})
+        resolution["check"] = check_curve_points(ch, ch.par, curves.result["curves"])
+    return {**curves.summary, "resolution": resolution}
 
 
 def _curve_progress(ctx, kind):
@@ -256,73 +246,53 @@ def _curve_progress(ctx, kind):
 
 def compute_cycle(ctx, st, up):
     i, path = st.inputs, st.folder / "cycle.npz"
-    resume = str(path) if path.exists() and os.path.exists(f"{path}.meta.json") else None
-    summary, _ = run_cycle(ctx.channel(i["mesh"]), ctx.par(i["re"]), branch=i["branch"], start=i["start"], dt=i["dt"],
-                           periods=i["periods"] or None, t_end=i["t_end"] or None, out=str(path),
-                           resume=resume, log=ctx.log, amplitude=i["amplitude"],
-                           band=(float(i["band"][0]), int(i["band"][1])), omega=i["omega"] or None,
-                           on_period=lambda k, c, t: ctx.log(f"  period {k}: T = {c['period']:.5f}, "
-                                                             f"amplitude of p_mid {c['amplitude']:.3e} (t = {t:.3f})"))
-    return {**summary, "files": ["cycle.npz", "cycle.npz.meta.json"]}
+    on_period = lambda k, c, t: ctx.log(f"  period {k}: T = {c['period']:.5f}, "   # noqa: E731
+                                        f"amplitude of p_mid {c['amplitude']:.3e} (t = {t:.3f})")
+    if path.exists() and os.path.exists(f"{path}.meta.json"):
+        result = resume(str(path), log=ctx.log, on_period=on_period)
+    else:
+        result = ctx.problem(i["re"], i["mesh"]).cycle(
+            branch=i["branch"], start=i["start"], dt=i["dt"], periods=i["periods"] or None,
+            t_end=i["t_end"] or None, out=str(path), log=ctx.log, amplitude=i["amplitude"],
+            band=(float(i["band"][0]), int(i["band"][1])), omega=i["omega"] or None, on_period=on_period)
+    return {**result.summary, "files": ["cycle.npz", "cycle.npz.meta.json"]}
 
 
 def compute_orbit(ctx, st, up):
     i = st.inputs
-    ch = ctx.channel(i["mesh"])
-    par = ctx.par(i["re"])
-    U, label, _ = steady_at(ch, par, i["branch"], log=ctx.log)
-    band = (float(i["band"][0]), int(i["band"][1]))
-    sp = spectrum(ChannelProblem(ch, par), U, par.re, band=band, backend="arpack")
-    problem = ChannelOrbitProblem(ch, par)
-    omega = i["omega"] or None
-    hopf, lam = hopf_point_from_spectrum(U, par.re, sp, omega)
-    progress = lambda d: "gmres_step" in d or ctx.log(  # noqa: E731 (GMRES reports are skipped)
+    progress = lambda d: "iteration" in d and ctx.log(  # noqa: E731 (GMRES/Picard reports are skipped)
         f"  Newton {d['iteration']}: max|Phi - U0| = {d['residual']:.3e}, T = {d['T']:.6f}")
-    if i["from_hopf"]:          # from the period map's Hopf point, as `bifurc orbit --from-hopf`
-        U, par_h, sp, lam, _ = map_hopf_state(ch, par, U, sp, lam, i["steps"], band, log=ctx.log)
-        start, _, _ = channel_cycle_from_hopf(problem, U, par_h.re, sp, N=i["steps"], amplitude=i["amplitude"],
-                                              tol=i["tol"], omega=lam.imag, callback=progress)
-        orbit = start.orbit
-    else:
-        orbit = channel_orbit(problem, U + i["amplitude"] * hopf.phi.real, 2 * np.pi / hopf.omega, par.re,
-                              N=i["steps"], tol=i["tol"], callback=progress)
-    parp = problem.par(orbit.trajectory.p)
-    steady = steady_near(ch, parp, U)
-    row, series = describe_orbit(ch, parp, orbit.trajectory, orbit.multipliers, steady)
-    row.update(kind="hopf_start" if i["from_hopf"] else "orbit", cost=orbit_cost(orbit.stats))
-    meta = {"params": ch.params_info(par), "mesh": ch.mesh_info(), "branch": label,
-            "eigenvalue": [float(lam.real), float(lam.imag)], "steps": i["steps"], "orbits": [row]}
-    save_orbits(str(st.folder / "orbit.npz"), ch, [row], [series], [orbit.trajectory.states[0]],
-                [ChannelDAE(ch, parp).wall(steady)], meta)
+    state = ctx.problem(i["re"], i["mesh"]).steady(branch=i["branch"], log=ctx.log)
+    orbit = state.channel.orbit(state=state, from_hopf=i["from_hopf"], amplitude=i["amplitude"],
+                                omega=i["omega"] or None, steps=i["steps"], tol=i["tol"],
+                                band=(float(i["band"][0]), int(i["band"][1])), log=ctx.log, progress=progress)
+    orbit.save(str(st.folder / "orbit.npz"))
     resolution = _note(ctx, "orbits and their Hopf points", i["mesh"])
     if i.get("check_resolution"):
-        resolution["check"] = check_leading_hopf(ch, par, U, lam.imag, ctx.log)
-    return {**meta, "files": ["orbit.npz"], "resolution": resolution}
+        resolution["check"] = check_leading_hopf(state.channel, state.par, state.U, orbit.meta["eigenvalue"][1],
+                                                 ctx.log)
+    return {**orbit.to_json(), "files": ["orbit.npz"], "resolution": resolution}
 
 
 def compute_figures(ctx, st, up):
-    from .. import plotting
     made = []
     folder = st.folder
     for fig in st.inputs["draw"]:
         path = folder / f"{fig}.png"
         if fig == "walls":
             with np.load(os.path.join(up["steady"][1], "states.npz")) as f:
-                states = [SimpleNamespace(U=U, par=ctx.par(float(re))) for re, U in zip(f["re"], f["U"])]
+                states = [state_of(ctx.problem(float(re)), U, "stage") for re, U in zip(f["re"], f["U"])]
             plotting.plot_steady_states(ctx.channel(), states, path)
         elif fig == "diagram":
-            plotting.plot_branch(Branch.load(os.path.join(up["branch"][1], "branch.npz")), path,
-                                 title=_title(ctx))
+            _branch_file(up).plot(path, title=_title(ctx))
         elif fig == "stability":
             stability_figure(up["stability"][0], path, _title(ctx))
         elif fig == "plane":
             kinds = [k for k in ("foldcurve", "neutral") if k in up]
             plotting.plot_curves([up[k][0] for k in kinds], path, title="Re-c_lambda plane: " + ", ".join(
                 f"{k} on {ctx.scene.tables[k]['mesh']}" for k in kinds))
-        elif fig == "cycle":
-            plotting.plot_cycle(os.path.join(up["cycle"][1], "cycle.npz"), path)
-        elif fig == "orbit":
-            plotting.plot_orbit(os.path.join(up["orbit"][1], "orbit.npz"), path)
+        elif fig in ("cycle", "orbit"):
+            load(os.path.join(up[fig][1], f"{fig}.npz")).plot(path)
         made.append(path.name)
     return {"figures": made}
 
