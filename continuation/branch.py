@@ -55,6 +55,9 @@ class SpecialPoint:
     tangent_param: float = float("nan")
     state: np.ndarray | None = None
     data: dict = field(default_factory=dict)
+    # a problem's own solution object there (continuation.problem: e.g. the located orbit);
+    # in memory only, not saved (what of it a file keeps is in data and state)
+    solution: object = field(default=None, repr=False, compare=False)
 
 
 @dataclass

@@ -81,6 +81,8 @@ class Correction:
                                    # "chord": the JacobianFactorization used last
     refreshes: int = 0             # "chord": factorisations of J during the correction
     contraction: float = 0.0       # "chord": largest |R_k+1| / |R_k| of its iterations
+    solution: object = None        # a problem's own corrector: its object at the point (e.g. an orbit)
+    observables: dict | None = None   # ... and the point's observables (None: problem.observables)
 
 
 def correct(problem: EngineProblem, u, p, constraint: Constraint, tol, max_iterations):

@@ -15,6 +15,10 @@ run repeats the uninterrupted one. Events are located on
 the stored step: a first guess from the cubic Hermite interpolant of the two end points and
 tangents (for the parameter bound and folds), or regula falsi on the end values, each trial
 point corrected with the held factorisation (solves, no new factorisation).
+
+A problem with its own corrector and tangent (continuation.problem; e.g. periodic orbits by
+shooting) takes the same loop, its points from problem.correct and problem.tangent
+(continuation.own_solver); events with their own location strategy (Event.locate) use it.
 """
 from __future__ import annotations
 
@@ -29,6 +33,7 @@ from .corrector import (arclength_constraint, arclength_inner, arclength_norm,
                         correct, correct_chord, natural_constraint, refined_tangent, tangent_from)
 from .events import BoundEvent, Event, FoldEvent, hidden_fold_pair, locate_zero
 from .fold import refine_fold
+from .own_solver import last_observables, own_point, special_from_location
 from .parameters import ContinuationParameters
 from .problem import EngineProblem, Tangent
 from .steps import LocationFailed as _LocationFailed
@@ -118,7 +123,8 @@ class _Run:
         self.stats = {k: branch.statistics.get(k, 0) for k in STATISTICS}
         self.previous = None            # point before `current` (secant predictor)
         self.stopped = False
-        self.chord = params.corrector_for(problem.n) == "chord"
+        self.own = problem.own_solver   # the problem's corrector and tangent, not the engine's
+        self.chord = not self.own and params.corrector_for(problem.n) == "chord"
         self.factorization = None       # chord: JacobianFactorization near `current`
         self.last_rates = None          # chord: (contraction / ds^2, angle / ds) of the last step
 
@@ -127,20 +133,26 @@ class _Run:
         prm, problem = self.params, self.problem
         t0, f0, s0 = time.perf_counter(), problem.factorizations, problem.solves
         fixed_p = natural_constraint(u0, p0, 1.0, 0.0)
-        if self.chord:    # full Newton (refresh_rate 0): one factorisation of J per iteration
+        if self.own:      # its tangent oriented by the direction of the first step
+            self.current, why = own_point(problem, u0, p0, fixed_p, None,
+                                          natural_constraint(u0, p0, prm.direction, 0.0))
+            if self.current is None:
+                raise ContinuationError(f"the initial point at p0 = {p0} did not converge: {why}")
+        elif self.chord:    # full Newton (refresh_rate 0): one factorisation of J per iteration
             c = correct_chord(problem, u0, p0, fixed_p, prm.newton_tol,
                               prm.max_newton_iterations, None, refresh_rate=0.0)
         else:
             c = correct(problem, u0, p0, fixed_p, prm.newton_tol, prm.max_newton_iterations)
-        if not c.converged:
-            raise ContinuationError(f"the initial point at p0 = {p0} did not converge: {c.reason}")
-        if self.chord:
-            t = refined_tangent(problem, prm.theta, c.factorization, fixed_p, c.u, c.p)
-            self.factorization = c.factorization
-        else:
-            t = tangent_from(problem, prm.theta, c.factorization)   # t.p > 0
-        self.current = _Point(c.u, c.p, Tangent(prm.direction * t.u, prm.direction * t.p),
-                              problem.observables(c.u, c.p), c.iterations)
+        if not self.own:
+            if not c.converged:
+                raise ContinuationError(f"the initial point at p0 = {p0} did not converge: {c.reason}")
+            if self.chord:
+                t = refined_tangent(problem, prm.theta, c.factorization, fixed_p, c.u, c.p)
+                self.factorization = c.factorization
+            else:
+                t = tangent_from(problem, prm.theta, c.factorization)   # t.p > 0
+            self.current = _Point(c.u, c.p, Tangent(prm.direction * t.u, prm.direction * t.p),
+                                  problem.observables(c.u, c.p), c.iterations)
         missing = set(prm.observable_bounds) - set(self.current.observables)
         if missing:
             raise ValueError(f"observable_bounds name unknown observables {sorted(missing)}; "
@@ -153,18 +165,27 @@ class _Run:
                                     events=[e.name for e in self.events],
                                     problem=type(problem.problem).__name__, metadata=metadata)
         self.ds = prm.ds
-        self.stats["newton_iterations"] += c.iterations
+        self.stats["newton_iterations"] += self.current.iterations
         self.stats["factorizations"] += problem.factorizations - f0
         self.stats["solves"] += problem.solves - s0
         self.stats["wall_time"] += time.perf_counter() - t0
         self._record(self.current, 0.0)
+        self._accepted(self.current)
         self._save()
 
     def resume_from_branch(self):
-        r = self.branch.resume
+        r, own = self.branch.resume, self.problem.problem
+        if self.own:      # the point's observables came with its correction; its solution is saved
+            solution = None
+            if callable(getattr(own, "restore_solution", None)):
+                record = {k[len("solution_"):]: v for k, v in r.items() if k.startswith("solution_")}
+                solution = own.restore_solution(record, np.array(r["u"]), float(r["p"]))
+            observables = last_observables(self.branch)
+        else:
+            solution, observables = None, self.problem.observables(r["u"], r["p"])
         self.current = _Point(np.array(r["u"]), float(r["p"]),
                               Tangent(np.array(r["tangent_u"]), float(r["tangent_p"])),
-                              self.problem.observables(r["u"], r["p"]))
+                              observables, solution=solution)
         if "previous_u" in r:
             self.previous = _Point(np.array(r["previous_u"]), float(r["previous_p"]), None)
         self.ds = float(r["next_ds"])
@@ -213,6 +234,12 @@ class _Run:
                 break
             rejected = True
             self.stats["rejected_steps"] += 1
+            if prm.step_control == "threshold":    # halved, and never tried below ds_min
+                ds = 0.5 * ds
+                if ds < prm.ds_min:
+                    self._stop(f"step failed at ds = {2 * ds:.3g}, halved below ds_min = {prm.ds_min}: {why}")
+                    return False
+                continue
             if ds <= prm.ds_min:
                 self.stats["factorizations_steps"] += problem.factorizations - f0
                 self._stop(f"step failed at ds_min = {prm.ds_min}: {why}")
@@ -232,6 +259,8 @@ class _Run:
         else:
             constraint = arclength_constraint(problem, prm.theta, a.u, a.p, direction, ds)
         guess_u, guess_p = a.u + ds * direction.u, a.p + ds * direction.p
+        if self.own:
+            return self._own_step(a, direction, constraint, guess_u, guess_p, ds)
         if self.chord:    # J factorised at the predicted point: the chord matrix of the step
             c = correct_chord(problem, guess_u, guess_p, constraint, prm.newton_tol,
                               prm.max_chord_iterations,
@@ -269,7 +298,22 @@ class _Run:
                               f"stepped over): refined")
         end = _Point(c.u, c.p, tangent, problem.observables(c.u, c.p), c.iterations,
                      c.contraction)
-        return _Step(a, end, constraint, ds, angle, end_factorization, self.factorization), ""
+        return _Step(a, end, constraint, ds, angle, end_factorization, self.factorization,
+                     direction), ""
+
+    def _own_step(self, a, direction, constraint, guess_u, guess_p, ds):
+        """_try_step with the problem's own corrector and tangent."""
+        end, why = own_point(self.problem, guess_u, guess_p, constraint, a, constraint)
+        if end is None:
+            self.stats["corrector_failures"] += 1
+            return None, f"corrector at ds = {ds:.3g}: {why}"
+        self.stats["newton_iterations"] += end.iterations
+        angle = self._angle(a.tangent, end.tangent)
+        if angle > self.params.max_tangent_angle:
+            self.stats["angle_rejections"] += 1
+            return None, (f"tangent turned by {math.degrees(angle):.1f} deg > max_tangent_angle"
+                          f" at ds = {ds:.3g} (possible branch jump)")
+        return _Step(a, end, constraint, ds, angle, direction=direction), ""
 
     def _predictor_direction(self) -> Tangent:
         """Unit tangent or secant; for natural continuation scaled to dp = direction."""
@@ -287,6 +331,9 @@ class _Run:
 
     def _next_step_size(self, step, rejected):
         prm = self.params
+        if prm.step_control == "threshold":
+            easy = step.end.iterations <= prm.optimal_newton_iterations
+            return min(prm.ds_max, max(prm.ds_min, step.ds * (prm.step_growth if easy else 1.0)))
         if self.chord:
             # The contraction rate grows like the predictor error, ~ kappa ds^2, and the
             # turning angle like ds; both coefficients grow fast towards a fold, so their
@@ -311,20 +358,21 @@ class _Run:
 
     # ------------------------------------------------------------------ events
     def _event_values(self, point):
-        return {id(e): e(point.u, point.p, point.tangent) for e in self.events}
+        return {id(e): e.value(point) for e in self.events}
 
     def _advance(self, step: _Step):
         new_values = self._event_values(step.end)
-        located = []
+        located, ending = [], None
         for e in self.events:
             g_a, g_b = self.g_values[id(e)], new_values[id(e)]
             tolerance = e.tolerance or self.params.event_tolerance
-            # A sign flip between two values already zero to tolerance is rounding noise
-            # (e.g. dp/ds along a branch at constant p), not a special point.
-            crossed = g_b > 0 if isinstance(e, BoundEvent) else (
-                (g_a * g_b < 0 or (g_b == 0 and g_a != 0)) and max(abs(g_a), abs(g_b)) > tolerance)
-            if crossed:
-                located.append(self._locate(step, e, g_a, g_b))
+            if not e.crossed(g_a, g_b, tolerance) or (e.ends_run and ending is not None):
+                continue
+            if e.ends_run:          # the first one ends the run; later ones are not tested
+                ending = e
+            item = self._locate(step, e, g_a, g_b)
+            if item is not None:
+                located.append(item)
         located.sort(key=lambda item: item[0].s)
         bound = next((item for item in located if item[0].kind == "bound"), None)
         index = len(self.branch) - 1
@@ -334,6 +382,8 @@ class _Run:
                 self.branch.special_points.append(special)
         self.previous, end, ds = step.start, step.end, step.ds
         self.factorization = step.factorization
+        if ending is not None and bound is None:
+            self._stop(f"reached {ending.name}")
         if bound is not None:
             self._stop(f"reached {bound[0].name} = {self._bound_value(bound[0].name)}")
             if bound[0].s <= 0:          # started on the bound, heading out: no new point
@@ -343,6 +393,7 @@ class _Run:
         self.g_values = new_values if bound is None else self._event_values(end)
         self.stats["accepted_steps"] += 1
         self._record(end, ds)
+        self._accepted(end)
 
     def _bound_value(self, name):
         return next(e.bound for e in self.events if e.name == name)
@@ -351,6 +402,12 @@ class _Run:
         """The branch point at arclength s of the step (chord predictor, same constraint)."""
         prm, problem, a, b = self.params, self.problem, step.start, step.end
         sigma = s / step.ds
+        if self.own:
+            point, why = own_point(problem, a.u + sigma * (b.u - a.u), a.p + sigma * (b.p - a.p),
+                                   step.constraint.at(s), a, step.constraint)
+            if point is None:
+                raise _LocationFailed(why)
+            return point
         c = correct(problem, a.u + sigma * (b.u - a.u), a.p + sigma * (b.p - a.p),
                     step.constraint.at(s), prm.newton_tol, prm.max_newton_iterations)
         if not c.converged:
@@ -359,8 +416,26 @@ class _Run:
                                refine_at=(c.u, c.p, step.constraint))
         return _Point(c.u, c.p, tangent, problem.observables(c.u, c.p), c.iterations)
 
+    def _point_along(self, step: _Step, s):
+        """The branch point at arclength s of the step, predicted from its start along its
+        direction (an event's own location strategy: Event.locate)."""
+        a, d = step.start, step.direction
+        if not self.own:
+            raise TypeError("Event.locate needs a problem with its own corrector (continuation.problem)")
+        point, why = own_point(self.problem, a.u + s * d.u, a.p + s * d.p, step.constraint.at(s), a,
+                               step.constraint)
+        if point is None:
+            raise _LocationFailed(why)
+        return point
+
     def _locate(self, step: _Step, event: Event, g_a, g_b):
-        """(SpecialPoint, _Point) for the zero of the event on the step."""
+        """(SpecialPoint, _Point) for the zero of the event on the step; None if the event's
+        own strategy makes no special point."""
+        if event.locate is not None:
+            location = event.locate(step, lambda s: self._point_along(step, s), g_a, g_b)
+            if location is None:
+                return None
+            return special_from_location(event, step, location, self._special_state), location.point
         if isinstance(event, FoldEvent) and self.params.refine_folds:
             if self.problem.has_second_derivative:
                 special = self._refine_fold(step, g_a, g_b)
@@ -444,6 +519,11 @@ class _Run:
                               tangent=np.append(point.tangent.u, point.tangent.p)
                               if keep and prm.store_tangents else None)
 
+    def _accepted(self, point):
+        accepted = getattr(self.problem.problem, "accepted", None)
+        if self.own and callable(accepted):
+            accepted(point.solution)
+
     def _stop(self, reason):
         self.stopped = True
         self.branch.stop_reason = reason
@@ -457,6 +537,9 @@ class _Run:
         if self.last_rates is not None:
             self.branch.resume.update(last_contraction_rate=self.last_rates[0],
                                       last_turning_rate=self.last_rates[1])
+        record = getattr(self.problem.problem, "solution_record", None)
+        if self.own and callable(record) and cur.solution is not None:
+            self.branch.resume.update({f"solution_{k}": v for k, v in record(cur.solution).items()})
         self.branch.statistics = dict(self.stats)
         if self.params.save_path:
             self.branch.save(self.params.save_path)

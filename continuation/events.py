@@ -6,12 +6,19 @@ the zero by the Illinois variant of regula falsi on the step's arclength s, each
 being corrected back onto the branch (see `locate_zero`). Folds are the event
 g = dp/ds (parameter part of the unit tangent); bounds on p and on observables are events
 that end the run.
+
+An event may bring its own location strategy (`Event.locate`, returning a `Location`), e.g.
+on a periodic-orbit family, where a multiplier crossing is located on fixed-p orbits rather
+than on the branch; it may test its own crossing rule (`Event.crossed`: a change of a count),
+read the problem's own solution object at a point (`Event.value`), and end the run
+(`Event.ends_run`; `ReachEvent`: the first point on or past a level).
 """
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, field
 
-__all__ = ["Event", "FoldEvent", "BoundEvent", "locate_zero"]
+__all__ = ["Event", "FoldEvent", "BoundEvent", "ReachEvent", "Location", "locate_zero"]
 
 
 class Event:
@@ -26,9 +33,19 @@ class Event:
     # True if g may be evaluated at interpolated (not corrected) points: cheap, no state.
     # The engine then takes its first guess of the zero from the step's Hermite interpolant.
     interpolable = False
+    # True: the run ends after the first step on which the event is crossed, at the step's
+    # end point as corrected (of several such events crossed on one step, the first in the
+    # list of events ends it and the others are not tested)
+    ends_run = False
+    # The event's own location strategy, or None (the engine's regula falsi on arclength):
+    # a method locate(step, point_at, g_a, g_b) -> Location or None (no special point), with
+    # step a continuation.steps.Step (its start and end Points: u, p, tangent, observables,
+    # solution) and point_at(s) the corrected Point at arclength s of the step, predicted
+    # from its start along step.direction (raises continuation.steps.LocationFailed).
+    locate = None
 
     def __init__(self, name: str, g, tolerance: float | None = None):
-        if not callable(g):
+        if not callable(g) and type(self).value is Event.value:
             raise TypeError("Event needs a callable g(u, p, tangent)")
         if tolerance is not None and not tolerance > 0:
             raise ValueError(f"tolerance = {tolerance!r} of event {name!r} must be > 0")
@@ -36,6 +53,18 @@ class Event:
 
     def __call__(self, u, p, tangent) -> float:
         return float(self.g(u, p, tangent))
+
+    def value(self, point) -> float:
+        """g at an engine point (fields u, p, tangent, solution); events on a problem's own
+        solution objects (e.g. the multipliers of an orbit) read point.solution here."""
+        return self(point.u, point.p, point.tangent)
+
+    def crossed(self, g_a, g_b, tolerance) -> bool:
+        """Is there a special point on the step whose ends have the values g_a, g_b? A sign
+        change, unless both values are zero to tolerance: a sign flip between two values
+        already zero to tolerance is rounding noise (e.g. dp/ds along a branch at constant
+        p), not a special point."""
+        return (g_a * g_b < 0 or (g_b == 0 and g_a != 0)) and max(abs(g_a), abs(g_b)) > tolerance
 
     def __repr__(self):
         return f"{type(self).__name__}({self.name!r})"
@@ -84,6 +113,47 @@ class BoundEvent(Event):
         self.bound, self.upper = float(bound), upper
         # a bound on p itself: its point is the corrected point at p = bound
         self.on_parameter = self.interpolable = bool(on_parameter)
+
+    def crossed(self, g_a, g_b, tolerance) -> bool:
+        return g_b > 0
+
+
+class ReachEvent(Event):
+    """The run ends at the first point on or past value_of(u, p) = level, from either side
+    (after folds too): g = value - level is zero or changes sign on the step. Unlike a
+    BoundEvent the point is kept as corrected, not moved onto the level, and no special
+    point is made (e.g. the p_end of a periodic-orbit family)."""
+
+    kind = "reach"
+    ends_run = True
+
+    def __init__(self, name: str, value_of, level: float):
+        super().__init__(name, lambda u, p, t: value_of(u, p) - level)
+        self.level = float(level)
+
+    def crossed(self, g_a, g_b, tolerance) -> bool:
+        return g_a * g_b <= 0
+
+    def locate(self, step, point_at, g_a, g_b):
+        return None
+
+
+@dataclass
+class Location:
+    """Where an event's own strategy (Event.locate) put its special point on a step.
+
+    s: arclength offset from the step's start (the step constraint's coordinate); point: the
+    corrected continuation.steps.Point there, or None: the location failed and the special
+    point is interpolated linearly between the step's ends at fraction s / ds (parameter and
+    observables; no state), which `method` says. data: more results for SpecialPoint.data.
+    """
+    s: float
+    point: object
+    converged: bool
+    evaluations: int
+    method: str
+    test_function: float = math.nan
+    data: dict = field(default_factory=dict)
 
 
 NOISE_FACTOR = 100.0    # |g| within this many tolerances: as near zero as a noisy g gets

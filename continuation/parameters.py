@@ -14,6 +14,7 @@ __all__ = ["ContinuationParameters"]
 
 STATE_STORAGE = ("all", "special", "none")
 CORRECTORS = ("auto", "chord", "newton")
+STEP_CONTROLS = ("adaptive", "threshold")
 NEWTON_BELOW = 16       # corrector="auto" uses "newton" for fewer unknowns than this
 
 
@@ -49,6 +50,16 @@ class ContinuationParameters:
         (default 0: a step that contracts badly fails and is retried at half ds, with its
         factorisation at the new predicted point; measured cheaper than refreshing at the
         iterate on Bratu, the chain and the channel).
+    step_control: "adaptive" (default): the chord corrector's contraction and turning-angle
+        targets, or with "newton" the ratio optimal_newton_iterations / iterations (at most
+        2x either way), and no growth right after a rejection; a failed step of ds_min ends
+        the run. "threshold": the step grows by step_growth after a corrector of at most
+        optimal_newton_iterations iterations (a rejection before it included) and stays as
+        it is otherwise; a failed step is halved, and the run ends once the halved step would
+        be below ds_min (ds_min itself is not tried). The periodic-orbit families
+        (solvers.orbit_family) run on it: their correctors are whole shooting Newtons, whose
+        iteration count says little more than easy or not.
+    step_growth: the "threshold" control's growth factor, > 1.
     max_tangent_angle: radians in (0, pi]; a step whose tangent turns by more than this
         is rejected as a possible branch jump (pi disables the check).
     theta: weight of the state in the arclength norm, in (0, 1).
@@ -79,6 +90,8 @@ class ContinuationParameters:
     max_chord_iterations: int = 16
     chord_contraction: float = 0.2
     max_chord_refreshes: int = 0
+    step_control: str = "adaptive"
+    step_growth: float = 1.5
     max_tangent_angle: float = math.pi / 6
     theta: float = 0.5
     predictor: str = "tangent"
@@ -100,6 +113,10 @@ class ContinuationParameters:
         _choice("predictor", self.predictor, ("tangent", "secant"))
         _choice("corrector", self.corrector, CORRECTORS)
         _choice("direction", self.direction, (1, -1))
+        _choice("step_control", self.step_control, STEP_CONTROLS)
+        if not (isinstance(self.step_growth, (int, float)) and math.isfinite(self.step_growth)
+                and self.step_growth > 1):
+            raise ValueError(f"step_growth = {self.step_growth!r} must be a finite number > 1")
         for name in ("ds", "ds_min", "ds_max", "newton_tol", "fold_tolerance", "event_tolerance"):
             _positive(name, getattr(self, name))
         if self.ds_max < self.ds_min:

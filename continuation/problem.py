@@ -29,6 +29,32 @@ and optionally
 
 The engine never uses finite differences: everything it differentiates comes from
 jacobian, dparam and second_derivative.
+
+A problem may instead bring its own corrector and tangent (a matrix-free problem such as a
+periodic orbit by shooting, as BifurcationKit's periodic-orbit problems bring their own
+linear solvers): with both of
+
+    correct(u, p, constraint, origin) -> continuation.corrector.Correction
+        the point of the branch from the guess (u, p) that satisfies the extra equation
+        `constraint` (continuation.corrector.Constraint: the step's arclength condition, or
+        p fixed at the start); origin: the accepted continuation.steps.Point the step starts
+        from (None at the run's start). Correction.converged, .iterations (the step control
+        counts them), .reason; .solution: the problem's own object at the point (e.g. the
+        orbit and its multipliers; events read it, Event.value), .observables.
+    tangent(correction, orientation) -> Tangent
+        the unit tangent at a corrected point in the arclength norm below, oriented so that
+        orientation.row_u . t.u + orientation.row_p t.p > 0.
+    Either may raise SolverFailure: no point there (the step is shortened).
+
+the engine uses them in place of its sparse bordered Newton (residual, jacobian and dparam
+are then not needed); inner_weights still defines the arclength norm. Optional with them:
+
+    solution_record(solution) -> dict of arrays and plain values
+    restore_solution(record, u, p) -> solution
+        what a resumed run needs of the solution at the last point (saved in Branch.resume
+        at every save); without them a resumed point has solution None.
+    accepted(solution)
+        called with the solution of every accepted point (the start's first), in order.
 """
 from __future__ import annotations
 
@@ -39,7 +65,11 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
 __all__ = ["ContinuationProblem", "FunctionProblem", "SuperLUFactorization", "Tangent",
-           "EngineProblem"]
+           "EngineProblem", "SolverFailure"]
+
+
+class SolverFailure(RuntimeError):
+    """Raised by a problem's own corrector or tangent: no branch point there."""
 
 
 @runtime_checkable
@@ -132,7 +162,9 @@ class EngineProblem:
     """
 
     def __init__(self, problem, n: int):
-        for name in ("residual", "jacobian", "dparam"):
+        # the problem's own corrector and tangent replace the sparse bordered Newton
+        self.own_solver = all(callable(getattr(problem, name, None)) for name in ("correct", "tangent"))
+        for name in () if self.own_solver else ("residual", "jacobian", "dparam"):
             if not callable(getattr(problem, name, None)):
                 raise TypeError(f"the problem has no method {name}(u, p); see continuation.problem")
         self.problem = problem

@@ -31,6 +31,7 @@ class Point:
     observables: dict = field(default_factory=dict)
     iterations: int = 0
     contraction: float = 0.0       # chord: largest contraction rate of its corrector
+    solution: object = None        # a problem's own corrector: its object at the point
 
 
 @dataclass
@@ -42,6 +43,7 @@ class Step:
     angle: float
     factorization: object = None   # chord: JacobianFactorization at end (its J and R_p)
     start_factorization: object = None   # chord: the one held at the start
+    direction: Tangent = None      # the predictor's unit direction (the step predicts start + ds direction)
 
     def nearest_factorization(self, s):
         """The held factorisation closer to constraint coordinate s of the step."""
