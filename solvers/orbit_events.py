@@ -9,15 +9,13 @@ a converged orbit without its period map (U0, T, p, N, multipliers, the BDF2 Udo
 last orbit of a checkpointed family, restored from its file, brackets a crossing as well as a
 live Orbit does.
 
-Records: FamilyPoint and OrbitFamily (the family so far), FamilyState (where the
-continuation stands after an accepted point: everything its next step needs), and their file:
-save_family / load_family, one npz of plain arrays and JSON text (no pickles, no
-factorisations; floats in JSON round-trip exactly), written atomically (a reader, or a run
-killed while writing, sees the previous file or the new one, never half of one).
+Records: FamilyPoint and OrbitFamily (the family so far).  The family's checkpoint is its
+continuation.Branch file (solvers.orbit_family.continue_orbits, checkpoint=PATH);
+write_npz_atomic writes an npz atomically (a reader, or a run killed while writing, sees the
+previous file or the new one, never half of one).
 """
 from __future__ import annotations
 
-import json
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -25,11 +23,10 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.optimize as so
 
-from .newton_picard import DominantSubspace
 from .orbits import OrbitError, solve_orbit
 
-__all__ = ["SavedOrbit", "saved_orbit", "FamilyPoint", "OrbitFamily", "FamilyState", "save_family",
-           "load_family", "multiplier_counts", "crossing_value", "locate_crossing", "fit_log_period"]
+__all__ = ["SavedOrbit", "saved_orbit", "udot_end", "FamilyPoint", "OrbitFamily", "write_npz_atomic",
+           "multiplier_counts", "crossing_value", "locate_crossing", "fit_log_period"]
 
 
 @dataclass
@@ -43,6 +40,7 @@ class SavedOrbit:
     multipliers: np.ndarray
     udot_end: np.ndarray           # BDF2 Udot at t = T (the phase reference of a corrector)
     subspace: object = None        # Newton-Picard's DominantSubspace (the next orbit starts from it)
+    udot_max: float = None         # max |Udot| over the period (a family's collapse test)
 
 
 def saved_orbit(orbit):
@@ -50,7 +48,7 @@ def saved_orbit(orbit):
     if isinstance(orbit, SavedOrbit):
         return orbit
     return SavedOrbit(orbit.U0, orbit.T, orbit.p, orbit.N, orbit.multipliers, orbit.trajectory.udot_end,
-                      getattr(orbit, "subspace", None))
+                      getattr(orbit, "subspace", None), float(np.max(np.abs(orbit.trajectory.udots))))
 
 
 @dataclass
@@ -77,72 +75,6 @@ class OrbitFamily:
         return np.array([getattr(q, name) for q in self.points])
 
 
-@dataclass
-class FamilyState:
-    """Where continue_orbits stands after an accepted point: its next step from here is the
-    uninterrupted run's (continue_orbits(..., resume=(state, family)))."""
-    x: np.ndarray                  # (U0, T, p) of the last accepted orbit
-    t: np.ndarray                  # its tangent (unit in the weighted norm, along the family)
-    v: np.ndarray                  # the next corrector's phase vector (unit Udot at T)
-    tangent_p: float               # t's p component at the last point (the fold test)
-    counts: tuple                  # multiplier_counts there (the PD and NS tests)
-    ds: float                      # the next step's arclength
-    s: float                       # arclength of the last point
-    n_multipliers: int             # the next orbit's starting multiplier count
-    orbit: SavedOrbit              # the last orbit (a bracket for locate_crossing)
-    udot_max: float                # max |Udot| over its period (the collapse test)
-    stats: dict                    # OrbitStats counts so far
-    settings: dict                 # the options that shape the family; a resume must repeat them
-
-
-def _ragged(arrays):
-    """Arrays of different lengths (or None) as one flat complex array, their sizes (-1: None)
-    and which were complex."""
-    sizes = [-1 if a is None else np.size(a) for a in arrays]
-    flat = [np.asarray(a, dtype=complex).ravel() for a in arrays if a is not None]
-    return (np.concatenate(flat) if flat else np.zeros(0, complex), np.array(sizes, dtype=int),
-            np.array([a is not None and np.iscomplexobj(a) for a in arrays], dtype=bool))
-
-
-def _unragged(flat, sizes, is_complex):
-    out, start = [], 0
-    for size, cplx in zip(sizes, is_complex):
-        if size < 0:
-            out.append(None)
-            continue
-        a = flat[start:start + size]
-        out.append(a.copy() if cplx else a.real.copy())
-        start += size
-    return out
-
-
-def save_family(path, state, family, extra=None):
-    """Write `state` and `family` (and `extra`: {name: array or str}) to the npz `path`, atomically.
-    Orbit objects of the family (keep_orbits) and of its special points are saved as SavedOrbit."""
-    pts, special = family.points, family.special
-    orbits = [saved_orbit(d["orbit"]) if d.get("orbit") is not None else None for d in special]
-    n = state.x.size - 2
-    mu = _ragged([q.multipliers for q in pts] + [d.get("multipliers") for d in special]
-                 + [o.multipliers if o else None for o in orbits] + [state.orbit.multipliers])
-    meta = {"state": {k: getattr(state, k) for k in ("tangent_p", "counts", "ds", "s", "n_multipliers",
-                                                     "udot_max", "stats", "settings")},
-            "last_orbit": {"T": state.orbit.T, "p": state.orbit.p, "N": state.orbit.N},
-            "points": [{k: getattr(q, k) for k in ("p", "T", "amplitude", "stable", "s", "complete")} for q in pts],
-            "special": [{**{k: v for k, v in d.items() if k not in ("orbit", "multipliers")}, "has_orbit": "orbit" in d,
-                         "orbit_T": o and o.T, "orbit_p": o and o.p, "orbit_N": o and o.N}
-                        for d, o in zip(special, orbits)],
-            "stop_reason": family.stop_reason, "family_stats": family.stats}
-    arrays = dict(kind="orbit_family", meta=json.dumps(meta, default=_plain), x=state.x, t=state.t, v=state.v,
-                  last_U0=state.orbit.U0, last_udot_end=state.orbit.udot_end,
-                  **({"last_subspace": state.orbit.subspace.V} if getattr(state.orbit, "subspace", None) else {}),
-                  U0=np.array([q.U0 for q in pts]).reshape(len(pts), n),
-                  special_U0=np.array([o.U0 if o else np.full(n, np.nan) for o in orbits]).reshape(len(orbits), n),
-                  special_udot_end=np.array([o.udot_end if o else np.full(n, np.nan) for o in orbits]).reshape(-1, n),
-                  mu=mu[0], mu_sizes=mu[1], mu_complex=mu[2],
-                  **{f"extra_{k}": v for k, v in (extra or {}).items()})
-    write_npz_atomic(path, **arrays)
-
-
 def write_npz_atomic(path, **arrays):
     """np.savez to a temporary file beside `path`, then os.replace: a reader (or a resume
     after a kill) never sees a half-written file.  The file gets the usual mode."""
@@ -160,45 +92,8 @@ def write_npz_atomic(path, **arrays):
         raise
 
 
-def _plain(value):
-    if isinstance(value, (np.integer, np.floating, np.bool_)):
-        return value.item()
-    raise TypeError(f"{type(value).__name__} is not saved in a family checkpoint")
-
-
-def load_family(path):
-    """(FamilyState, OrbitFamily, extra) from a save_family file (ValueError if it is not one).
-    Saved orbits come back as SavedOrbit; family.orbits is all None (no factorisations kept)."""
-    with np.load(path, allow_pickle=False) as f:
-        if "kind" not in f or str(f["kind"]) != "orbit_family":
-            raise ValueError(f"{path} is not a family checkpoint (solvers.orbit_events.save_family)")
-        z = {k: f[k] for k in f.files}
-    meta = json.loads(str(z["meta"]))
-    st, pts, special = meta["state"], meta["points"], meta["special"]
-    mu = _unragged(z["mu"], z["mu_sizes"], z["mu_complex"])
-    k, m = len(pts), len(special)
-    points = [FamilyPoint(U0=z["U0"][i], multipliers=mu[i], **q) for i, q in enumerate(pts)]
-    family = OrbitFamily(points, [], [None] * k, meta["stop_reason"], meta["family_stats"])
-    for j, d in enumerate(special):
-        d = dict(d)
-        has_orbit, T, p, N = d.pop("has_orbit"), d.pop("orbit_T"), d.pop("orbit_p"), d.pop("orbit_N")
-        d["between"] = tuple(d["between"])
-        if has_orbit:
-            d["orbit"] = None if N is None else SavedOrbit(z["special_U0"][j], T, p, N, mu[k + m + j],
-                                                           z["special_udot_end"][j])
-        if mu[k + j] is not None:
-            d["multipliers"] = mu[k + j]
-        family.special.append(d)
-    last = SavedOrbit(z["last_U0"], meta["last_orbit"]["T"], meta["last_orbit"]["p"], meta["last_orbit"]["N"],
-                      mu[-1], z["last_udot_end"],
-                      DominantSubspace(z["last_subspace"], orthonormal=True) if "last_subspace" in z else None)
-    state = FamilyState(z["x"], z["t"], z["v"], st["tangent_p"], tuple(st["counts"]), st["ds"], st["s"],
-                        st["n_multipliers"], last, st["udot_max"], st["stats"], st["settings"])
-    extra = {name[6:]: (str(a) if a.dtype.kind == "U" else a) for name, a in z.items() if name.startswith("extra_")}
-    return state, family, extra
-
-
-def _udot_end(orbit):
+def udot_end(orbit):
+    """The BDF2 Udot at t = T of an Orbit or SavedOrbit (the phase reference of a corrector)."""
     return orbit.udot_end if isinstance(orbit, SavedOrbit) else orbit.trajectory.udot_end
 
 
@@ -240,7 +135,7 @@ def locate_crossing(problem, orbit_a, orbit_b, kind, crossing_tol=1e-10, max_ite
         p = a.p + f * (b.p - a.p)
         U0, T = a.U0 + f * (b.U0 - a.U0), a.T + f * (b.T - a.T)
         ref = a if f < 0.5 else b
-        o = solve_orbit(problem, U0, T, p, a.N, phase=(ref.U0, _udot_end(ref)), **options)
+        o = solve_orbit(problem, U0, T, p, a.N, phase=(ref.U0, udot_end(ref)), **options)
         o.trajectory.release()        # only U0, T, p, multipliers and udot_end are used (memory)
         g = crossing_value(o.multipliers, kind)
         if abs(g) <= crossing_tol or abs(b.p - a.p) <= 1e-14 * (1 + abs(p)):

@@ -10,32 +10,39 @@ centre manifold: supercritical; outside: subcritical.  (A ~ sqrt(|p - p_H| / |a|
 the amplitude for a target p.)
 
 Family: pseudo-arclength on x = (U0, T, p), inner product <a, b> = w_U a_U.b_U + a_T b_T + a_p b_p
-(w_U = 1/n by default), each corrector a free-p solve_orbit whose extra row is the arclength
-condition; the tangent from one GMRES on the bordered Jacobian.  Events between accepted
-points: fold of cycles (the tangent's p component changes sign), period doubling (the number
-of real multipliers below -1 changes), Neimark-Sacker (the number of complex multipliers
-outside the unit circle changes), period growth (T above T_max, e.g. approach to a homoclinic
-orbit; orbit_events.fit_log_period fits T = -a log|p - p_c| + b).  orbit_events.locate_crossing
+(w_U = 1/n by default), run by the continuation engine (continuation.continuation) on
+solvers.orbit_continuation.OrbitFamilyProblem: each corrector a free-p solve_orbit whose extra
+row is the arclength condition, the tangent from one GMRES on the bordered Jacobian.  Events
+between accepted points (solvers.orbit_continuation, continuation.Event objects): fold of
+cycles (the tangent's p component changes sign), period doubling (the number of real
+multipliers below -1 changes), Neimark-Sacker (the number of complex multipliers outside the
+unit circle changes), period growth (T above T_max, e.g. approach to a homoclinic orbit;
+orbit_events.fit_log_period fits T = -a log|p - p_c| + b).  orbit_events.locate_crossing
 refines a multiplier crossing by regula falsi on fixed-p orbits.  Branch switching at a period
 doubling: cycle_from_period_doubling (the period-2 branch of Phi o Phi along the Floquet vector
-of -1).  Checkpoints: after every accepted point the continuation's state (orbit_events.
-FamilyState: x, tangent, phase vector, step, arclength, multiplier count, test-function signs,
-the last orbit as a bracket) goes to checkpoint(state, family); resume=(state, family)
-continues from it as the uninterrupted run would.
+of -1).  Checkpoint: the family's continuation.Branch file, saved after every point
+(checkpoint=PATH); resume=PATH continues from it as the uninterrupted run would
+(solvers.orbit_branch.load_family reads it).
 """
 from __future__ import annotations
 
+import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse.linalg as spla
 
-from .orbit_events import (FamilyPoint, FamilyState, OrbitFamily, crossing_value, locate_crossing,
-                           multiplier_counts, saved_orbit)
+from continuation import ContinuationParameters, continuation
+from continuation.events import ReachEvent
+
+from .orbit_branch import FamilyRecord, family_stop_reason, read_family_branch
+from .orbit_continuation import (ARCLENGTH_SCALE, THETA, MultiplierEvent, OrbitFamilyProblem, OrbitFoldEvent,
+                                 PeriodGrowthEvent)
+from .orbit_events import FamilyPoint, OrbitFamily
 from .orbits import Orbit, OrbitError, OrbitStats, Trajectory, floquet_vector, solve_orbit
 
-__all__ = ["HopfPoint", "HopfStart", "cycle_from_hopf", "FamilyPoint", "OrbitFamily", "FamilyState",
-           "continue_orbits", "normalised_eigenvector", "DoublingStart", "cycle_from_period_doubling"]
+__all__ = ["HopfPoint", "HopfStart", "cycle_from_hopf", "FamilyPoint", "OrbitFamily", "continue_orbits",
+           "normalised_eigenvector", "DoublingStart", "cycle_from_period_doubling"]
 
 
 @dataclass
@@ -174,33 +181,16 @@ def cycle_from_period_doubling(problem, orbit: Orbit, amplitude, **options) -> D
     return DoublingStart(o1, (A, A / 2), (o1.p, o2.p), law, o1.p - law * A ** 2, mu, w)
 
 
-def _tangent(traj: Trajectory, v, row, wU, gmres_rtol):
-    """t with J t = 0 (J the (n+1) x (n+2) Jacobian of map and phase rows), <row, t> = 1."""
-    n = traj.states.shape[1]
-    m = n + 2
-
-    def matvec(x):
-        dU, dT, dp = x[:n], x[n], x[n + 1]
-        return np.concatenate([traj.tangent(dU, dT, dp) - dU, [v @ dU], [row @ x]])
-    rhs = np.zeros(m)
-    rhs[-1] = 1.0
-    op = spla.LinearOperator((m, m), matvec=matvec, dtype=float)
-    t, info = spla.gmres(op, rhs, rtol=gmres_rtol, atol=0.0, restart=min(m, 200), maxiter=20)
-    residual = np.linalg.norm(op.matvec(t) - rhs)
-    if info != 0 and residual > 1e-6:        # the tangent only predicts: 1e-6 is plenty
-        raise OrbitError(f"tangent GMRES did not converge (info {info}, residual {residual:.1e})")
-    return t / np.sqrt(wU * t[:n] @ t[:n] + t[n] ** 2 + t[n + 1] ** 2)
-
-
 def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_max=0.5, max_steps=200,
                     direction=1, T_max=None, weight_U=None, tol=1e-9, gmres_rtol=1e-10, n_multipliers=6,
                     keep_orbits=False, fold_tol=1e-8, callback=None, on_special=None, checkpoint=None,
-                    resume=None, **options) -> OrbitFamily:
+                    resume=None, metadata=None, checkpoint_extra=None, **options) -> OrbitFamily:
     """Pseudo-arclength continuation of a cycle family from `orbit` (p a float) until a step
     reaches or crosses p = p_end (possibly after folds), or another stop (T_max, max_steps, ds_min).
 
-    ds, ds_min, ds_max: arclength step (weighted norm, module notes); halved on failure, x1.5
-      after an easy step.  direction: +1/-1, the sign of dp of the first step.
+    ds, ds_min, ds_max: arclength step (weighted norm, module notes); halved on failure (the run
+      stops once it would fall below ds_min), x1.5 after a corrector of at most 3 Newton
+      iterations.  direction: +1/-1, the sign of dp of the first step.
     T_max: stop when the period exceeds it (period growth).  max_steps: accepted points.
     weight_U: w_U (default 1/n).  tol, gmres_rtol and options (N is orbit.N): as solve_orbit.
     n_multipliers, and multiplier_radius r in options: every point's count grows until the
@@ -214,17 +204,21 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
     the tangent's p component (to |t_p| <= fold_tol), period doubling and Neimark-Sacker by
     locate_crossing; if a refinement fails the point is interpolated and orbit is None.
     callback(FamilyPoint) after each accepted point; on_special(dict) for each special point
-    as soon as it is found (before that point's callback).
-    checkpoint(FamilyState, family) after each accepted point (the start's included; after the
-    point's callback) and once more at the stop (family.stop_reason set): save it then
-    (orbit_events.save_family), the family object goes on growing.
-    resume=(state, family) (e.g. orbit_events.load_family): continue from there instead of
-    `orbit` (pass None), as the uninterrupted run would (the same points, bitwise, where the
-    factorisations and eigen solves are reproducible); the other options must be the run's
-    (ValueError naming the first that differs; ds and direction are the state's); a family
-    with a stop_reason is returned as it is.  Its orbits come back as orbit_events.SavedOrbit
-    and family.orbits as None; stats continue from the state's counts (a new OrbitStats unless
-    options has one).
+    as soon as it is found (before that point's callback; the period growth that ends the run
+    after it).
+    checkpoint: a path; the family's continuation.Branch is saved there after every point
+    (the start's included) and at the stop, atomically (solvers.orbit_branch.load_family reads
+    it).  metadata: a JSON-able dict saved with it (kept on resume); checkpoint_extra(): a dict
+    of arrays and plain values saved with every checkpoint (the caller's state as of that
+    point, e.g. the rows written so far; FamilyCheckpoint.extra).
+    resume: the path of such a checkpoint: continue from it instead of `orbit` (pass None), as
+    the uninterrupted run would (the same points, bitwise, where the factorisations and eigen
+    solves are reproducible), saving to `checkpoint` (default: the file resumed); the other
+    options must be the run's (ValueError naming the first that differs; ds and direction are
+    the checkpoint's); a family that had stopped is returned as it is.  Its points before the
+    resume come from the file, its located orbits as orbit_events.SavedOrbit, family.orbits
+    None there; stats continue from the checkpoint's counts (a new OrbitStats unless options
+    has one).
     """
     if direction not in (1, -1):
         raise ValueError(f"direction must be +1 or -1, got {direction!r}")
@@ -235,146 +229,60 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
                     fold_tol=fold_tol, **options)
     settings = {k: (v.item() if isinstance(v, np.generic) else v) for k, v in settings.items()
                 if v is None or isinstance(v, (bool, int, float, str, np.generic))}
-    opts = dict(tol=tol, gmres_rtol=gmres_rtol, n_multipliers=n_multipliers, **options)
-    n = orbit.U0.size if resume is None else resume[0].x.size - 2
-    wU = 1.0 / n if weight_U is None else float(weight_U)
-    W = np.concatenate([np.full(n, wU), [1.0, 1.0]])
-    family = OrbitFamily()
-
-    def add(o, tp, s):
-        amp = float(np.max(np.ptp(o.states, axis=0)))
-        family.points.append(FamilyPoint(float(o.p), o.T, o.U0.copy(), o.multipliers, amp, o.stable(), s,
-                                         o.multipliers_complete()))
-        family.orbits.append(o if keep_orbits else None)
-        return (tp, multiplier_counts(o.multipliers, int(np.argmin(np.abs(o.multipliers - 1)))))
+    opts = dict(tol=tol, gmres_rtol=gmres_rtol, **options)
     if resume is not None:
-        state, saved = resume
-        differ = sorted(k for k in set(settings) | set(state.settings) if settings.get(k) != state.settings.get(k))
+        saved = read_family_branch(resume)
+        recorded = saved.settings["metadata"]["orbit_family"]
+        differ = sorted(k for k in set(settings) | set(recorded) if settings.get(k) != recorded.get(k))
         if differ:
             k = differ[0]
-            raise ValueError(f"resume: {k} = {settings.get(k)!r} differs from the run's {state.settings.get(k)!r}")
-        family = OrbitFamily(list(saved.points), list(saved.special), [None] * len(saved.points),
-                             saved.stop_reason, dict(saved.stats))
-        if family.stop_reason:
-            return family
-        x, t, v, ds, s, cur, scale = state.x, state.t, state.v, state.ds, state.s, state.orbit, state.udot_max
-        last, N = (state.tangent_p, tuple(state.counts)), state.orbit.N
-        opts.setdefault("stats", OrbitStats(**state.stats))
-        opts["n_multipliers"] = state.n_multipliers
+            raise ValueError(f"resume: {k} = {settings.get(k)!r} differs from the run's {recorded.get(k)!r}")
+        r = saved.resume
+        n, N, start, first = r["u"].size - 1, int(r["solution_N"]), None, len(saved)
+        opts.setdefault("stats", OrbitStats(**r["solution_stats"]))
     else:
-        N, s = orbit.N, 0.0
+        n, N, start, first = orbit.U0.size, orbit.N, orbit, 0
         opts.setdefault("stats", orbit.stats)
-        if not orbit.trajectory.dRdp and not keep_orbits:
-            orbit.trajectory.release()          # a map with dR/dp is computed instead (memory)
-        traj = orbit.trajectory if orbit.trajectory.dRdp else Trajectory(
-            problem, orbit.U0, orbit.T, orbit.p, N, with_parameter=True, stats=opts["stats"],
-            **{k: v for k, v in options.items() if k in ("start_levels", "step_tol", "dense_limit", "factorize",
-                                                         "repeats")})
-        x = np.concatenate([orbit.U0, [orbit.T, orbit.p]])
-        v = traj.udot_end / np.linalg.norm(traj.udot_end)
-        first = np.zeros(n + 2)
-        first[-1] = float(direction)
-        t = _tangent(traj, v, first, wU, gmres_rtol)
-        if not keep_orbits:
-            traj.release()
-        del traj
-        cur = orbit if orbit.multipliers is not None else solve_orbit(problem, orbit.U0, orbit.T, orbit.p, N, **opts)
-        scale = float(np.max(np.abs(cur.trajectory.udots)))
-        if opts.get("multiplier_radius"):
-            opts["n_multipliers"] = max(n_multipliers, min(cur.multipliers.size + 1, opts.get("max_multipliers", 48)))
-        last = add(cur, t[-1], s)
+    wU = 1.0 / n if weight_U is None else float(weight_U)
+    family_problem = OrbitFamilyProblem(problem, start, N, n, wU, gmres_rtol, n_multipliers, opts,
+                                        keep_orbits, checkpoint_extra)
+    record = FamilyRecord(n, N, family_problem.kept if keep_orbits else None, first)
+    if resume is not None:
+        record.update(saved)                        # the points so far: reported in the run that found them
+        if family_stop_reason(saved.stop_reason) != "":
+            record.family.stop_reason = family_stop_reason(saved.stop_reason)
+            record.family.stats = dict(r["solution_stats"])
+            return record.family
+    events = [OrbitFoldEvent(fold_tol), MultiplierEvent("period_doubling", family_problem),
+              MultiplierEvent("neimark_sacker", family_problem), ReachEvent("p_end", lambda u, p: p, p_end)]
+    if T_max is not None:
+        events.append(PeriodGrowthEvent(T_max))
 
-    def save_state():
-        if checkpoint:
-            checkpoint(FamilyState(x, t, v, float(last[0]), last[1], ds, s, opts["n_multipliers"],
-                                   saved_orbit(cur), scale, vars(opts["stats"]).copy(), settings), family)
+    def report(branch):
+        for point, specials in record.update(branch):
+            ending = [d for d in specials if d["kind"] == "period_growth"]     # reported after its point
+            for d in specials if on_special else ():
+                if d["kind"] != "period_growth":
+                    on_special(d)
+            if callback:
+                callback(point)
+            for d in ending if on_special else ():
+                on_special(d)
     if resume is None:
-        save_state()
-
-    def step(x, t, v, sigma):
-        """The orbit at arclength sigma from (x, t) and its tangent (oriented along t)."""
-        x_pred = x + sigma * t
-        o = solve_orbit(problem, x_pred[:n], x_pred[n], x_pred[n + 1], N, phase=(x[:n], v),
-                        constraint=(W[:n] * t[:n], t[n], t[n + 1], float((W * t) @ x) + sigma),
-                        subspace=getattr(cur, "subspace", None), **opts)   # Newton-Picard: the last
-        if np.max(np.abs(o.trajectory.udots)) < 1e-6 * scale:
-            raise OrbitError("collapsed onto an equilibrium (any T is a period there)")
-        ud = o.trajectory.udot_end
-        tn = _tangent(o.trajectory, ud / np.linalg.norm(ud), W * t, wU, gmres_rtol)
-        if not keep_orbits:     # nothing later needs the factorisations: ~1 GB each on the channel
-            o.trajectory.release()
-        return o, tn
-
-    def refine_fold(x, t, v, tp_a, tp_b, sigma_b):
-        """Secant on the tangent's p component over the arclength from the last point."""
-        sa, sb, ga, gb, best = 0.0, sigma_b, tp_a, tp_b, None
-        for _ in range(12):
-            sigma = sb - gb * (sb - sa) / (gb - ga)
-            o, tn = step(x, t, v, sigma)
-            best = (o, sigma)
-            if abs(tn[-1]) <= fold_tol:
-                break
-            sa, ga, sb, gb = sb, gb, sigma, tn[-1]
-        return best
-
-    while True:
-        if len(family.points) > max_steps:
-            family.stop_reason = "max_steps"
-            break
-        try:
-            new, t_new = step(x, t, v, ds)
-        except (OrbitError, np.linalg.LinAlgError):
-            ds /= 2
-            if ds < ds_min:
-                family.stop_reason = "ds_min"
-                break
-            continue
-        s += ds
-        n_special = len(family.special)
-        x_new = np.concatenate([new.U0, [new.T, new.p]])
-        this = add(new, t_new[-1], s)
-        i = len(family.points) - 2
-        a, b = family.points[i], family.points[i + 1]
-        if np.sign(last[0]) != np.sign(this[0]):
-            try:
-                o, sigma = refine_fold(x, t, v, last[0], this[0], ds)
-                family.special.append(dict(kind="fold", p=float(o.p), T=o.T, s=a.s + sigma,
-                                           between=(i, i + 1), orbit=o, multipliers=o.multipliers))
-            except (OrbitError, np.linalg.LinAlgError):
-                f = last[0] / (last[0] - this[0])           # unrefined: interpolated
-                family.special.append(dict(kind="fold", p=a.p + f * (b.p - a.p), T=a.T + f * (b.T - a.T),
-                                           s=a.s + f * ds, between=(i, i + 1), orbit=None))
-        for kind, j in (("period_doubling", 0), ("neimark_sacker", 1)):
-            if last[1][j] != this[1][j]:
-                point = dict(kind=kind, between=(i, i + 1), orbit=None)
-                try:
-                    p_x, o = locate_crossing(problem, cur, new, kind, **opts)
-                    point.update(p=float(p_x), T=o.T, orbit=o, multipliers=o.multipliers)
-                except (OrbitError, ValueError, np.linalg.LinAlgError):
-                    ga, gb = crossing_value(a.multipliers, kind), crossing_value(b.multipliers, kind)
-                    f = ga / (ga - gb) if ga is not None and gb is not None and ga != gb else 0.5
-                    point.update(p=a.p + f * (b.p - a.p), T=a.T + f * (b.T - a.T))
-                family.special.append(point)
-        for d in family.special[n_special:] if on_special else ():
-            on_special(d)
-        if callback:
-            callback(family.points[-1])
-        cur, scale = new, float(np.max(np.abs(new.trajectory.udots)))
-        if opts.get("multiplier_radius"):   # start the next count where this one ended (ARPACK restarts cost)
-            opts["n_multipliers"] = max(n_multipliers, min(new.multipliers.size + 1, opts.get("max_multipliers", 48)))
-        x, t, v, last = x_new, t_new, new.trajectory.udot_end / np.linalg.norm(new.trajectory.udot_end), this
-        if new.iterations <= 3:
-            ds = min(1.5 * ds, ds_max)
-        if (a.p - p_end) * (b.p - p_end) <= 0:           # the last step reached or crossed p_end
-            family.stop_reason = "p_end"
-            break
-        if T_max is not None and new.T > T_max:
-            family.special.append(dict(kind="period_growth", p=new.p, T=new.T, s=s, between=(i + 1, i + 1)))
-            if on_special:
-                on_special(family.special[-1])
-            family.stop_reason = "T_max"
-            break
-        save_state()
-    family.stats = vars(opts["stats"]).copy()
-    save_state()
-    return family
+        # the family's arclength is ARCLENGTH_SCALE times the engine's (solvers.orbit_continuation)
+        params = ContinuationParameters(
+            method="arclength", ds=ds / ARCLENGTH_SCALE, ds_min=ds_min / ARCLENGTH_SCALE,
+            ds_max=ds_max / ARCLENGTH_SCALE, direction=direction, max_steps=max_steps, theta=THETA,
+            step_control="threshold", step_growth=1.5, optimal_newton_iterations=3,
+            max_tangent_angle=math.pi, detect_folds=False, store_states="all",
+            save_path=None if checkpoint is None else os.fspath(checkpoint))
+        branch = continuation(family_problem, np.concatenate([orbit.U0, [orbit.T]]), float(orbit.p), params,
+                              events, callback=report, metadata={"orbit_family": settings, "caller": metadata})
+    else:
+        params = ContinuationParameters.from_dict(saved.settings["parameters"]).replace(
+            save_path=os.fspath(checkpoint if checkpoint is not None else resume))
+        branch = continuation(family_problem, params=params, events=events, resume=resume, callback=report)
+    record.update(branch)
+    record.family.stop_reason = family_stop_reason(branch.stop_reason)
+    record.family.stats = vars(opts["stats"]).copy()
+    return record.family
