@@ -19,8 +19,8 @@ from continuation.branch import Branch, goes_on
 from .orbit_continuation import ARCLENGTH_SCALE, point_multipliers
 from .orbit_events import FamilyPoint, OrbitFamily, SavedOrbit
 
-__all__ = ["FamilyRecord", "FamilyCheckpoint", "load_family", "read_family_branch", "family_stop_reason",
-           "SPECIAL_ORDER"]
+__all__ = ["FamilyRecord", "FamilyCheckpoint", "OldFamilyFormat", "load_family", "read_family_branch",
+           "family_stop_reason", "SPECIAL_ORDER"]
 
 # the order of the special points found on one step (that of the tests after each step)
 SPECIAL_ORDER = ("fold", "period_doubling", "neimark_sacker", "period_growth")
@@ -55,7 +55,7 @@ class FamilyRecord:
 
     def update(self, branch):
         """Append the points and special points added to `branch` since the last update; returns
-        [(FamilyPoint, [special dicts of the step that reached it])] of the new points."""
+        [(index, FamilyPoint, [special dicts of the step that reached it])] of the new points."""
         new = []
         while len(self.family.points) < len(branch):
             i = len(self.family.points)
@@ -66,7 +66,7 @@ class FamilyRecord:
             self.specials_read += len(step)
             dicts = [self._special(sp) for sp in sorted(step, key=lambda sp: SPECIAL_ORDER.index(sp.kind))]
             self.family.special.extend(dicts)
-            new.append((self.family.points[-1], dicts))
+            new.append((i, self.family.points[-1], dicts))
         return new
 
     def _point(self, branch, i):
@@ -97,6 +97,10 @@ class FamilyRecord:
         return d
 
 
+class OldFamilyFormat(ValueError):
+    """A family checkpoint of the format before the Branch file (orbit_events.save_family)."""
+
+
 OLD_FORMAT = ("{path} is a family checkpoint of the old format (orbit_events.save_family, before the families "
               "ran on continuation.continuation), which this version cannot resume: continue the family "
               "again from its start orbit")
@@ -110,7 +114,7 @@ def read_family_branch(path):
     except (OSError, ValueError) as err:
         raise ValueError(f"{path} is not a family checkpoint ({type(err).__name__})") from None
     if old:
-        raise ValueError(OLD_FORMAT.format(path=path))
+        raise OldFamilyFormat(OLD_FORMAT.format(path=path))
     try:
         branch = Branch.load(path)
     except (KeyError, ValueError) as err:

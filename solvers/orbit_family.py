@@ -259,7 +259,9 @@ def continue_orbits(problem, orbit: Orbit, *, p_end, ds=0.05, ds_min=1e-5, ds_ma
         events.append(PeriodGrowthEvent(T_max))
 
     def report(branch):
-        for point, specials in record.update(branch):
+        for i, point, specials in record.update(branch):
+            if i == 0:          # the start is not reported
+                continue
             ending = [d for d in specials if d["kind"] == "period_growth"]     # reported after its point
             for d in specials if on_special else ():
                 if d["kind"] != "period_growth":

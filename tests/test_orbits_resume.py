@@ -2,14 +2,15 @@
 "a killed run resumed (branch, cycle, orbit, curve) compared entry by entry with an
 uninterrupted one"; a failed run keeps everything it computed).
 
-continue_orbits hands its state (solvers.orbit_events.FamilyState) and the family to
-checkpoint() after every accepted point; save_family writes them to an npz, load_family reads
-them back, and continue_orbits(..., resume=(state, family)) continues.  The model problems have
+continue_orbits(..., checkpoint=PATH) saves the family's continuation.Branch to PATH after every
+accepted point (the engine's checkpoint: the last orbit's U0, T, p and tangent, its multipliers
+and phase reference as the solution record), solvers.orbit_branch.load_family reads it back, and
+continue_orbits(..., resume=PATH) continues.  The model problems have
 dense monodromies (n <= 60) and dense LU, so everything is reproducible and the resumed family
 must be bitwise the uninterrupted one: points (p, T, U0, multipliers, amplitude, stability,
 arclength), special points (kind, p, T, arclength, brackets, multipliers, the refined orbit)
-and the cost counts.  The interruptions: an exception from the callback after k points (every
-k, so one resume lands right before each special point: the fold of the subcritical
+and the cost counts.  The interruptions: an exception at the first Jacobian of the step after k
+points (every k, so one resume lands right before each special point: the fold of the subcritical
 Stuart-Landau cycles at mu = -1/4 and the Neimark-Sacker crossing of the two oscillators at
 nu = 0, located from a bracket restored from the file), two interruptions in one run, and a
 SIGKILL of a subprocess mid-run (at most the point in progress is lost).
@@ -24,7 +25,8 @@ import time
 import numpy as np
 import pytest
 
-from solvers.orbit_events import SavedOrbit, load_family, save_family, saved_orbit
+from solvers.orbit_branch import load_family, read_family_branch
+from solvers.orbit_events import saved_orbit
 from solvers.orbit_family import continue_orbits
 from solvers.orbits import solve_orbit
 from test_orbits_family_events import TwoOscillators
@@ -57,18 +59,34 @@ def ns_case():
 CASES = {"fold": fold_case, "neimark_sacker": ns_case}
 
 
-def interrupted(model, start, options, path, after):
-    """Run until the checkpoint of the `after`-th point (0: the start) is saved, then raise."""
-    calls = []
+class Interrupting:
+    """The model, raising Stop at its first Jacobian once `armed()`: the first call of a step
+    (solve_orbit starts with a Jacobian), so no work of that step is done and the counts of
+    the resumed run add up to the uninterrupted run's."""
 
-    def checkpoint(state, family):
-        save_family(path, state, family)
-        calls.append(len(family.points))
-        if len(calls) > after:
+    def __init__(self, model, armed):
+        self.model, self.armed = model, armed
+
+    def __getattr__(self, name):
+        return getattr(self.model, name)
+
+    def jacobian(self, u, udot, p):
+        if self.armed():
             raise Stop
+        return self.model.jacobian(u, udot, p)
+
+
+def interrupted(model, start, options, path, after):
+    """Run (start: a callable giving the start orbit, or None: resume `path`) with the checkpoint
+    `path` until `after` points (the start not counted) are saved, then stop in the next step;
+    returns the points of the checkpoint."""
+    seen = []
+    armed = lambda: os.path.exists(path) and len(seen) >= after
     with pytest.raises(Stop):
-        continue_orbits(model, start(), checkpoint=checkpoint, **options)
-    return calls[-1]
+        continue_orbits(Interrupting(model, armed), start() if start else None, checkpoint=path,
+                        resume=None if start else path, callback=seen.append, **options)
+    assert read_family_branch(path).stop_reason.startswith("interrupted: Stop")
+    return len(load_family(path).family.points)
 
 
 def assert_same_family(resumed, reference):
@@ -104,14 +122,15 @@ def test_resume_after_every_point_is_the_uninterrupted_family(case, tmp_path):
     for k in range(len(reference.points) - 1):
         path = tmp_path / f"{case}_{k}.npz"
         assert interrupted(model, start, options, path, k) == k + 1
-        state, family, extra = load_family(path)
-        sizes.append(os.path.getsize(path))
-        assert len(family.points) == k + 1 and extra == {}
-        assert len(family.special) == (1 if k > before else 0)
+        saved = load_family(path)
+        sizes.append(os.path.getsize(path) + os.path.getsize(f"{path}.states"))
+        assert len(saved.family.points) == k + 1 and saved.extra == {} and saved.metadata == {}
+        assert len(saved.family.special) == (1 if k > before else 0)
         if k == before:                    # the crossing lies in the next step: bracket from the file
-            assert isinstance(state.orbit, SavedOrbit)
-            assert np.array_equal(state.orbit.U0, reference.points[k].U0)
-        resumed = continue_orbits(model, None, resume=(state, family), **options)
+            last = read_family_branch(path).resume
+            assert np.array_equal(last["u"][:-1], reference.points[k].U0)
+            assert np.array_equal(last["solution_multipliers"], reference.points[k].multipliers)
+        resumed = continue_orbits(model, None, resume=path, **options)
         assert_same_family(resumed, reference)
     print(f"checkpoint sizes {min(sizes)} ... {max(sizes)} bytes")
 
@@ -137,9 +156,9 @@ def test_resume_with_arpack_and_a_growing_multiplier_count(tmp_path):
     for k in range(len(reference.points) - 1):
         path = tmp_path / f"m{k}.npz"
         interrupted(model, start, options, path, k)
-        state, family, _ = load_family(path)
-        assert state.n_multipliers == max(6, reference.points[k].multipliers.size + 1)
-        resumed = continue_orbits(model, None, resume=(state, family), **options)
+        # the restored last orbit carries the count the next one starts from: max(6, its + 1)
+        assert read_family_branch(path).resume["solution_multipliers"].size == reference.points[k].multipliers.size
+        resumed = continue_orbits(model, None, resume=path, **options)
         assert len(resumed.points) == len(reference.points) and resumed.stats == reference.stats
         for a, b in zip(resumed.points, reference.points):
             assert (a.p, a.T, a.s, a.complete) == (b.p, b.T, b.s, b.complete) and np.array_equal(a.U0, b.U0)
@@ -153,29 +172,17 @@ def test_two_interruptions_and_a_finished_checkpoint(tmp_path):
     model, start, options = fold_case()
     reference = continue_orbits(model, start(), **options)
     path = tmp_path / "f.npz"
-    interrupted(model, start, options, path, 2)
-    calls = []
-
-    def checkpoint(state, family):
-        save_family(path, state, family)
-        calls.append(len(family.points))
-        if len(calls) == 3:
-            raise Stop
-    with pytest.raises(Stop):
-        continue_orbits(model, None, resume=load_family(path)[:2], checkpoint=checkpoint, **options)
-    assert calls == [4, 5, 6]
-    final = []
-
-    def checkpoint(state, family):
-        save_family(path, state, family)
-        final.append(family.stop_reason)
-    resumed = continue_orbits(model, None, resume=load_family(path)[:2], checkpoint=checkpoint, **options)
+    assert interrupted(model, start, options, path, 2) == 3
+    assert interrupted(model, None, options, path, 3) == 6
+    running = []                 # the checkpoint's stop reason as each point is reported
+    resumed = continue_orbits(model, None, resume=path,
+                              callback=lambda q: running.append(load_family(path).family.stop_reason), **options)
     assert_same_family(resumed, reference)
-    assert final[-1] == reference.stop_reason != "" and set(final[:-1]) == {""}
+    assert len(running) == 3 and set(running) == {""}    # max_steps: the stop comes after the last point
     # the last checkpoint of a finished run: resuming it returns the family without a step
-    state, family, _ = load_family(path)
-    assert family.stop_reason == reference.stop_reason and family.stats == reference.stats
-    again = continue_orbits(model, None, resume=(state, family), **options)
+    saved = load_family(path)
+    assert saved.family.stop_reason == reference.stop_reason != "" and saved.family.stats == reference.stats
+    again = continue_orbits(model, None, resume=path, **options)
     assert_same_family(again, reference)
 
 
@@ -183,14 +190,18 @@ def test_resume_refuses_other_settings(tmp_path):
     model, start, options = fold_case()
     path = tmp_path / "f.npz"
     interrupted(model, start, options, path, 1)
-    state, family, _ = load_family(path)
     with pytest.raises(ValueError, match=r"^resume: p_end = 0.1 differs from the run's 0.0$"):
-        continue_orbits(model, None, resume=(state, family), **{**options, "p_end": 0.1})
+        continue_orbits(model, None, resume=path, **{**options, "p_end": 0.1})
     with pytest.raises(ValueError, match=r"^resume: tol = 1e-08 differs from the run's 1e-09$"):
-        continue_orbits(model, None, resume=(state, family), tol=1e-8, **options)
+        continue_orbits(model, None, resume=path, tol=1e-8, **options)
     np.savez(tmp_path / "other.npz", x=np.zeros(3))
     with pytest.raises(ValueError, match="is not a family checkpoint"):
         load_family(tmp_path / "other.npz")
+    # a checkpoint of the format before the Branch file is refused, naming it and what to do
+    np.savez(tmp_path / "old.npz", kind="orbit_family", meta="{}", x=np.zeros(3))
+    with pytest.raises(ValueError, match=r"old.npz is a family checkpoint of the old format .* cannot resume: "
+                                         r"continue the family again from its start orbit$"):
+        continue_orbits(model, None, resume=tmp_path / "old.npz", **options)
 
 
 SCRIPT = """
@@ -198,16 +209,12 @@ import sys, time
 import numpy as np
 sys.path.insert(0, {here!r})
 from test_orbits_resume import CASES
-from solvers.orbit_events import save_family
 from solvers.orbit_family import continue_orbits
 from solvers.orbits import solve_orbit
 solve_orbit.__kwdefaults__["method"] = {method!r}      # the parent test's shooting Newton
 model, start, options = CASES["neimark_sacker"]()
-
-def checkpoint(state, family):
-    save_family({path!r}, state, family)
-    time.sleep(0.3)                      # slow enough to be killed in the middle of the run
-continue_orbits(model, start(), checkpoint=checkpoint, **options)
+# slow enough to be killed in the middle of the run
+continue_orbits(model, start(), checkpoint={path!r}, callback=lambda q: time.sleep(0.3), **options)
 """
 
 
@@ -223,7 +230,7 @@ def test_a_killed_run_resumes_to_the_uninterrupted_family(tmp_path, orbit_method
     try:
         deadline = time.time() + 120
         while time.time() < deadline and proc.poll() is None:
-            if path.exists() and len(load_family(path)[1].points) >= 3:
+            if path.exists() and len(load_family(path).family.points) >= 3:
                 break
             time.sleep(0.05)
         assert proc.poll() is None, proc.stderr.read().decode()
@@ -232,10 +239,9 @@ def test_a_killed_run_resumes_to_the_uninterrupted_family(tmp_path, orbit_method
     finally:
         if proc.poll() is None:
             proc.kill()
-    state, family, _ = load_family(path)
-    k = len(family.points)
+    k = len(load_family(path).family.points)
     assert 3 <= k < len(reference.points)
-    resumed = continue_orbits(model, None, resume=(state, family), **options)
+    resumed = continue_orbits(model, None, resume=path, **options)
     assert_same_family(resumed, reference)
     print(f"killed after {k} of {len(reference.points)} points; resumed bitwise")
 
@@ -268,13 +274,10 @@ def orbit_run_files(tmp_path, steps=40):
     save_orbits(path, SimpleNamespace(cmesh=SimpleNamespace(L=5.0)), rows, series, [np.arange(4.0) + i for i in range(3)],
                 [np.linspace(1, 0.9, WALL_SAMPLES)] * 3, out)
     model, start, options = fold_case()
-    states = []
-    continue_orbits(model, start(), checkpoint=lambda s, f: states.append((s, f)), **{**options, "max_steps": 1})
-    meta = {"command": "orbit", "params": params, "record": orbit_record(args, params, "coarse"), "orbits": 2,
-            "found": [], "post": {}}
-    import json
-    save_family(family_checkpoint_path(path), *states[0],
-                extra={"meta": json.dumps(meta), "steady": np.zeros(2)})
+    meta = {"command": "orbit", "params": params, "record": orbit_record(args, params, "coarse"), "rows_before": 2}
+    continue_orbits(model, start(), checkpoint=family_checkpoint_path(path), metadata=meta,
+                    checkpoint_extra=lambda: {"orbits": 2, "post": {}, "steady": np.zeros(2)},
+                    **{**options, "max_steps": 1})
     return path, series
 
 

@@ -1,20 +1,23 @@
 """`bifurc orbit --continue-to` and `--resume`: the cycle family in Re from the start's orbit,
 checkpointed after every point, and its resume (bifurc/cli/orbit.py runs the start).
 
-With --out F the family's state goes to family_checkpoint_path(F) after every point (solvers.
-orbit_events.save_family: the continuation's state, the number of rows of F it covers, the
-special points found, the last steady state); `bifurc orbit --resume F` continues it with the
-run's settings (RECORDED: an option given with it must agree, else exit 2 naming the difference).
+With --out F the family's continuation.Branch goes to family_checkpoint_path(F) after every point
+(solvers.orbit_family.continue_orbits checkpoint=: the engine's state, the special points found,
+and this command's record: its options and, as of the last point whose row was written, the
+number of rows of F, the post-processing counts and the last steady state); `bifurc orbit
+--resume F` continues it with the run's settings (RECORDED: an option given with it must agree,
+else exit 2 naming the difference).  The checkpoint of a point is written before its row: a
+resume computes the rows of the points the checkpoint holds beyond its record (at most one).
 """
 from __future__ import annotations
 
-import json
 import os
 import time
 
 import numpy as np
 
-from solvers.orbit_events import crossing_value, load_family, save_family
+from solvers.orbit_branch import OldFamilyFormat, load_family
+from solvers.orbit_events import crossing_value
 from solvers.orbits import OrbitStats, Trajectory
 
 from ..channel import Channel
@@ -54,14 +57,20 @@ def orbit_record(args, params_info, mesh):
     return {**model_record(params_info, mesh), **{k: getattr(args, k) for k in RECORDED}}
 
 
-def orbit_family(args, run, stats, orbit=None, resume=None, saved=None):
-    """The family from `orbit` to --continue-to (or from a checkpoint: resume = (state, family),
-    saved = its CLI record), a row per point; with --out checkpointed after every point in
-    family_checkpoint_path(--out) (the solver's state, the rows so far, the last steady state)."""
+def orbit_family(args, run, stats, orbit=None, resume=None):
+    """The family from `orbit` to --continue-to (or from the checkpoint resume: a
+    solvers.orbit_branch.FamilyCheckpoint), a row per point; with --out checkpointed after
+    every point in family_checkpoint_path(--out) (the solver's state, the rows so far, the last
+    steady state)."""
     problem = run.problem
+    saved = resume.extra if resume else None
     post = OrbitStats(**saved["post"]) if saved else OrbitStats()   # the maps recomputed for the rows
-    found = list(saved["found"]) if saved else []
+    found = [special_row(d) for d in resume.family.special] if resume else []
+    rows_before = resume.metadata["rows_before"] if resume else len(run.rows)   # rows of the start
     mark = [vars(stats).copy(), time.perf_counter()]
+    # what the checkpoint records of this command, as of the last row written (continue_orbits
+    # saves a point before its row is computed)
+    written = {"orbits": len(run.rows), "post": vars(post).copy(), "steady": run.steady[-1]}
 
     def point(q):
         cost = orbit_cost(stats, time.perf_counter() - mark[1], since=mark[0])
@@ -70,6 +79,7 @@ def orbit_family(args, run, stats, orbit=None, resume=None, saved=None):
         run.record(traj, q.multipliers, "family", cost)
         del traj
         mark[:] = [vars(stats).copy(), time.perf_counter()]
+        written.update(orbits=len(run.rows), post=vars(post).copy(), steady=run.steady[-1])
 
     def special(d):
         # as found: a long family run that is stopped keeps its located points
@@ -82,15 +92,14 @@ def orbit_family(args, run, stats, orbit=None, resume=None, saved=None):
         run.write()
     path = family_checkpoint_path(args.out) if args.out else None
     params = run.out["params"]
-    record = orbit_record(args, params, run.ch.level)
-
-    def checkpoint(state, family):
-        meta = {"command": "orbit", "params": params, "record": record, "orbits": len(run.rows),
-                "found": found, "post": vars(post)}
-        save_family(path, state, family, extra={"meta": json.dumps(json_ready(meta)), "steady": run.steady[-1]})
+    meta = json_ready({"command": "orbit", "params": params, "record": orbit_record(args, params, run.ch.level),
+                       "rows_before": rows_before})
     if path:
         print(f"  family checkpoint {path}, rewritten after every point (resume with bifurc orbit "
               f"--resume {args.out})", flush=True)
+    if resume:      # the points the checkpoint holds beyond the rows written (at most the last one)
+        for q in resume.family.points[1 + len(run.rows) - rows_before:]:
+            point(q)
 
     def saved_text():
         where = f"the {len(run.rows)} orbits computed are saved in {args.out}" if args.out else "nothing was saved"
@@ -98,7 +107,8 @@ def orbit_family(args, run, stats, orbit=None, resume=None, saved=None):
     with failure_names(lambda: f"orbit family after Re = {run.rows[-1]['p']:.6g} ({len(run.rows)} orbits)"
                        if run.rows else "orbit family", saved_text):
         family = channel_family(problem, orbit, args.continue_to, ds=args.ds, tol=args.tol, callback=point,
-                                on_special=special, checkpoint=checkpoint if path else None, resume=resume,
+                                on_special=special, checkpoint=path, resume=path if resume else None,
+                                metadata=None if resume else meta, checkpoint_extra=lambda: dict(written),
                                 stats=stats, **multiplier_options(args))
     run.out["family"] = {"stop_reason": family.stop_reason, "stats": family.stats,
                          "postprocessing": orbit_cost(post), "special": found}
@@ -117,11 +127,14 @@ def resume_orbit(args):
         raise ParameterError(f"--resume: {path} has no family checkpoint ({ckpt} is missing; "
                              f"`bifurc orbit --continue-to RE2 --out {path}` writes it)")
     try:
-        state, family, extra = load_family(ckpt)
-        saved = json.loads(extra["meta"])
-        if saved.get("command") != "orbit":
+        saved = load_family(ckpt)
+        if saved.metadata.get("command") != "orbit":
             raise ValueError("another command's checkpoint")
-        record, params, n_rows, U_steady = saved["record"], saved["params"], saved["orbits"], extra["steady"]
+        record, params = saved.metadata["record"], saved.metadata["params"]
+        n_rows, U_steady = saved.extra["orbits"], saved.extra["steady"]
+    except OldFamilyFormat as err:
+        raise ParameterError(f"--resume: {err}; start it again with `bifurc orbit ... --continue-to RE2 "
+                             f"--out {path}`") from None
     except Exception as err:            # any failure to read it: not a checkpoint of this command
         raise ParameterError(f"--resume: {ckpt} is not the family checkpoint of `bifurc orbit` "
                              f"({type(err).__name__})") from None
@@ -134,17 +147,18 @@ def resume_orbit(args):
     except Exception as err:
         raise ParameterError(f"--resume: {path} is not the orbit file of {ckpt} ({type(err).__name__}: "
                              f"{str(err).splitlines()[0] if str(err) else ''})") from None
-    if saved["found"]:
-        out["family"] = {"stop_reason": None, "special": saved["found"]}
+    if saved.family.special:
+        out["family"] = {"stop_reason": None, "special": [special_row(d) for d in saved.family.special]}
     else:
         out.pop("family", None)
     par = parameters_from_info(params)
     ch = Channel(check_level(record["mesh"]), wall_inertia=par.wall_mass > 0)
-    if ch.model.n != state.x.size - 2:
-        raise ParameterError(f"--resume: {ckpt} has {state.x.size - 2} unknowns, the mesh {ch.model.n}")
+    if ch.model.n != saved.n:
+        raise ParameterError(f"--resume: {ckpt} has {saved.n} unknowns, the mesh {ch.model.n}")
     run = OrbitRun(args, ch, ChannelOrbitProblem(ch, par), out, U_steady, series, U0s, walls)
-    print(f"periodic orbit family, resuming {path} (checkpoint {ckpt}): {len(family.points)} family points, "
-          f"the last at Re = {state.x[-1]:.6f}, T = {state.x[-2]:.6f}; next step ds = {state.ds:.4g} towards "
+    last = saved.family.points[-1]
+    print(f"periodic orbit family, resuming {path} (checkpoint {ckpt}): {len(saved.family.points)} family "
+          f"points, the last at Re = {last.p:.6f}, T = {last.T:.6f}; next step ds = {saved.next_ds:.4g} towards "
           f"Re = {args.continue_to:g}; mesh {ch.level}, {args.steps} BDF2 steps per period", flush=True)
-    orbit_family(args, run, OrbitStats(**state.stats), resume=(state, family), saved=saved)
+    orbit_family(args, run, OrbitStats(**saved.stats), resume=saved)
     return finish_run(run)
