@@ -144,3 +144,19 @@ def test_bad_input_names_the_parameter():
         bifurc.orbit(None)
     with pytest.raises(ParameterError, match="no such file"):
         bifurc.load("absent.npz")
+
+
+@pytest.mark.slow
+def test_orbit_from_a_hopf_point(hopf_branch, tmp_path):
+    """bifurc.orbit from the coarse c_lambda = 100 Hopf point at N = 40 steps a period: the
+    period map's Hopf point lies 0.44 past the equations' (docs/results.md, criticality
+    study: Re_0 = 430.273), the cycles are supercritical with a = +6.6 (that study's N = 40
+    law), and the trivial multiplier is 1."""
+    orb = bifurc.orbit(hopf_branch.hopf[0], amplitude=0.05, steps=40)
+    hs = orb.meta["hopf_start"]
+    assert orb.criticality == "supercritical" and abs(hs["re_hopf_estimate"] - 430.273) < 0.01
+    assert 6.0 < hs["law"] < 7.2 and orb.stable
+    assert abs(orb.floquet[np.argmin(abs(orb.floquet - 1))] - 1) < 1e-4
+    assert orb.period == pytest.approx(2 * np.pi / FIRST_HOPF[1], rel=0.01)
+    back = bifurc.load(orb.save(tmp_path / "o.npz"))
+    assert np.array_equal(back.floquet, orb.floquet) and back.par == orb.par

@@ -8,6 +8,7 @@ import os
 import numpy as np
 import pytest
 
+import bifurc.api
 import bifurc.cli.curves as curve_commands
 from bifurc.branches import continuation_parameters
 from bifurc import Channel
@@ -315,6 +316,6 @@ def test_a_new_budget_is_in_the_file_before_the_run(tmp_path, monkeypatch):
 
     def killed(*args, **kwargs):
         raise KeyboardInterrupt
-    monkeypatch.setattr(curve_commands, "fold_curve_of_channel", killed)
+    monkeypatch.setattr(bifurc.api, "fold_curve_of_channel", killed)   # Channel.fold_curves' worker
     assert main(["foldcurve", "--resume", str(path), "--max-steps", "7"]) == 130
     assert json.loads(path.read_text())["arguments"]["max_steps"] == 7

@@ -17,8 +17,8 @@ converged orbit gets a row: Re, T, p_mid mean and amplitude, leading multipliers
 period averages of the energy rates with their excess over the steady state at the same Re
 (bifurc.orbits.orbit_energy); --json and --out are rewritten after each orbit.  With
 --continue-to and --out F the family is checkpointed after every point in F's stem + .family.npz
-(solvers.orbit_events.save_family: the continuation's state, plus the number of rows of F it
-covers, the special points found and the last steady state); `--resume F` continues it with
+(a continuation.Branch file, solvers.orbit_family.continue_orbits: the engine's state, the
+special points found, and the command's record: the rows of F it covers, the last steady state); `--resume F` continues it with
 the run's settings (an option given with it must agree with them, else exit 2 naming the
 difference) and gives the uninterrupted run's family.  A kill loses at most the point in
 progress.  Units: all dimensionless.
