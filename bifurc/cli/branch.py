@@ -11,7 +11,7 @@ from ..branches import BRANCH_HEADER, BranchRows, branch_labels, check_range
 from ..channel import channel_of
 from ..params import ParameterError, RunFailed, check_positive
 from ..reporting import failure_names, first_line, note
-from ..resolution import check_hopf, format_hopf_check
+from ..resolution import format_hopf_check
 from ..storage import write_json
 from .options import (channel_from, check_eigen_args, eigen_args, model_args, parse_band,
                       resolution_record)
@@ -42,15 +42,13 @@ def add_commands(sub):
     p.set_defaults(run=run_branch)
 
 
-def check_branch_hopf_points(ch, par, branch, summary):
+def check_branch_hopf_points(result, summary):
     """--check-resolution of a branch: every located Hopf point relocated on the next rung."""
     rows = []
-    hopf = [sp for sp in branch.special_points if sp.kind == "hopf"]
-    if any(sp.state is None for sp in hopf):
+    if any(sp.state is None for sp in result.data.special(kind="hopf")):
         note("--check-resolution: Hopf points without a stored state (--store none) are not checked")
-    hopf = [sp for sp in hopf if sp.state is not None]
-    for sp in hopf:
-        row = check_hopf(ch, par, sp.state, sp.param, sp.data["omega"], log=note)
+    for h in result.hopf:
+        row = h.check_resolution(log=note)
         print(format_hopf_check(row), flush=True)
         rows.append(row)
     summary.setdefault("resolution", {})["check"] = rows
@@ -153,7 +151,7 @@ def run_branch(args):
         elif getattr(args, "check_resolution", False):
             with failure_names("--check-resolution of the Hopf points",
                                lambda: branch_saved(out, None if args.resume else t0)):
-                check_branch_hopf_points(ch, par, branch, summary)
+                check_branch_hopf_points(result, summary)
     st = summary["statistics"]
     print(f"  {st.get('accepted_steps', 0)} steps, {st.get('newton_iterations', 0)} Newton iterations, "
           f"{st.get('factorizations', 0)} factorisations "

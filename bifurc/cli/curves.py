@@ -34,7 +34,6 @@ from continuation.branch import goes_on
 
 from ..curve_checkpoints import checkpoint_paths
 from ..params import ParameterError, check_re
-from ..resolution import check_curve_points
 from ..storage import write_json
 from .options import channel_from, model_args, parse_band, resolution_record
 from .resume import refuse_contradictions
@@ -303,9 +302,8 @@ def run_neutral(args):
     _report(summary)
     summary["resolution"] = resolution_record(ch, "neutral curves")
     if getattr(args, "check_resolution", False):
-        summary["resolution"]["check"] = check_curve_points(
-            ch, ch.par, curves.result["curves"], saved=_saved_check(args.out),
-            on_row=lambda rows: _save_check(args.out, rows))
+        summary["resolution"]["check"] = curves.check_resolution(
+            saved=_saved_check(args.out), on_row=lambda rows: _save_check(args.out, rows))
     return _finish(args, "neutral", summary)
 
 

@@ -36,7 +36,6 @@ from ..orbit_start import (CRITICALITY_STEPS, MAX_MULTIPLIERS, base_hopf_point, 
 from ..orbits import (ChannelOrbitProblem, channel_orbit, grow_from_hopf, hopf_point_from_spectrum,
                       orbit_cost)
 from ..params import ParameterError
-from ..resolution import check_leading_hopf
 from .options import channel_from, model_args, parse_band, resolution_record
 from .orbit_family import orbit_family, resume_orbit
 from .orbit_run import OrbitRun, finish_run, multiplier_options
@@ -162,7 +161,7 @@ def run_orbit(args):
     run = OrbitRun(args, ch, ChannelOrbitProblem(ch, par), meta, U)
     run.out["resolution"] = resolution_record(ch, "orbits and their Hopf points")
     if getattr(args, "check_resolution", False) and args.from_hopf:
-        run.out["resolution"]["check"] = check_leading_hopf(ch, par, U, lam.imag, log)
+        run.out["resolution"]["check"] = st.check_hopf_start(lam.imag, log)
     run.out["multiplier_options"] = {"initial": args.multipliers, "radius": args.multiplier_radius or None,
                                      "max": MAX_MULTIPLIERS}
     start_re = par.re

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 from ..params import ParameterError
 from ..reporting import failure_names, note
-from ..resolution import check_eigenvalues, nearest_hopf
 from ..stability import DEFAULT_STRATEGY
 from ..storage import write_json
 from .options import (channel_from, check_eigen_args, eigen_args, keep_last_state, model_args,
@@ -64,7 +63,7 @@ def run_stability(args):
     resolution = resolution_record(ch, "eigenvalues")
     if getattr(args, "check_resolution", False):
         with failure_names(f"--check-resolution of the eigenvalues at {where}", saved):
-            check = check_eigenvalues(ch, par, st.U, sp.eigenvalues, log=note)
+            check = result.check_resolution(log=note)
         resolution["check"] = check
         for row in check["eigenvalues"]:
             print(f"  resolution check on {check['rung']} ({check['dofs']} dofs): "
@@ -72,7 +71,7 @@ def run_stability(args):
                   f"{row['rung_mu'][1]:+.6f}i (d Re mu {row['d_real']:+.2e}, d Im mu {row['d_imag']:+.2e})")
     if getattr(args, "hopf", False):
         with failure_names(f"--hopf at {where}", saved):
-            record["hopf"] = nearest_hopf(ch, par, st.U, sp.eigenvalues, log=note)
+            record["hopf"] = result.nearest_hopf(log=note)
         _print_nearest_hopf(record["hopf"])
     if args.json:
         write_json(args.json, {**result.to_json(), **record, "resolution": resolution})

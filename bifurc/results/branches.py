@@ -9,6 +9,7 @@ from .. import flow, plotting
 from ..branches import branch_labels, branch_summary, state_at
 from ..curves import curve_points
 from ..params import ParameterError
+from ..resolution import check_curve_points
 from ..storage import json_ready, write_npz
 from .base import Result, figure_path
 from .states import Point, state_of
@@ -217,6 +218,13 @@ class Curves(Result):
             parts.append(os.path.basename(self.trace.save(f"{stem}_trace.npz")))
         parts += [os.path.basename(c.save(f"{stem}_{k}.npz")) for k, c in enumerate(self.curves)]
         return write_npz(path, {**self.to_json(), "parts": parts})
+
+    def check_resolution(self, per_curve=3, saved=(), on_row=None):
+        """`per_curve` points of each curve relocated on the next mesh rung, with the
+        differences in Re and omega (bifurc.resolution.check_curve_points; saved: rows of an
+        earlier check, reused; on_row(rows) after each new one)."""
+        return check_curve_points(self.channel, self.par, [c.data for c in self.curves], per_curve=per_curve,
+                                  saved=saved, on_row=on_row)
 
     def plot(self, path=None, title=None):
         """The Re-c_lambda plane (bifurc.plotting.plot_curves)."""

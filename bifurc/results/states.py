@@ -9,6 +9,7 @@ from .. import flow, plotting
 from ..channel import SteadyPoint, steady_summary
 from ..params import ParameterError, check_band
 from ..problem import ChannelProblem
+from ..resolution import check_eigenvalues, check_hopf, check_leading_hopf, nearest_hopf
 from ..stability import DEFAULT_BAND, EigenSolve, spectrum
 from ..storage import json_ready, write_npz
 from .base import Result, StateMixin, figure_path, one_state
@@ -40,6 +41,11 @@ class SteadyState(StateMixin, Result):
     def plot(self, path=None):
         """The wall shape and the wall pressure (bifurc.plotting.plot_steady_states)."""
         return plotting.plot_steady_states(self.channel, [self], figure_path(path))
+
+    def check_hopf_start(self, omega, log=None):
+        """The equations' Hopf point of the pair near i omega located on this mesh and on the
+        next rung (bifurc.resolution.check_leading_hopf: an orbit start's resolution check)."""
+        return check_leading_hopf(self.channel, self.par, self.U, omega, log)
 
     def spectrum(self, nev=6, band=DEFAULT_BAND, backend="slepc"):
         """The finite eigenvalues nearest the imaginary axis (bifurc.stability.spectrum): at
@@ -111,6 +117,16 @@ class Spectrum(Result):
         return write_npz(path, meta, U=self.state.U, eigenvalues=s.eigenvalues,
                          eigenvectors=s.eigenvectors, residuals=s.residuals,
                          targets=np.asarray(s.targets, dtype=complex))
+
+    def check_resolution(self, n=4, log=None):
+        """The leading n eigenvalues recomputed on the next mesh rung (every count x1.25) from
+        this state moved there, with the differences (bifurc.resolution.check_eigenvalues)."""
+        return check_eigenvalues(self.channel, self.par, self.state.U, self.eigenvalues, n=n, log=log)
+
+    def nearest_hopf(self, log=None):
+        """The Hopf point of the complex pair nearest the axis (Newton on the Hopf system in Re
+        from this state) with its normal form, a JSON-ready dict, or {"lost": why}."""
+        return nearest_hopf(self.channel, self.par, self.state.U, self.eigenvalues, log=log)
 
     def mode(self, k=0):
         """(mu_k, phi_k): eigenvalue k (the order of .eigenvalues) and its eigenvector."""
@@ -197,6 +213,16 @@ class Point(StateMixin, Result):
         if self.l1 is not None:
             text += f", l1 = {self.l1:+.4g} ({self.criticality})"
         return text + (f", {self.branch} branch" if self.branch else "") + ", " + super().describe()
+
+    def check_resolution(self, log=None):
+        """A Hopf point relocated on the next mesh rung (every count x1.25): a JSON-ready dict
+        with the rung, Re and omega there and the differences, or `lost`
+        (bifurc.resolution.check_hopf)."""
+        if self.type != "hopf":
+            raise ValueError(f"check_resolution relocates Hopf points (this is a {self.type})")
+        if self.param != "re":
+            raise ValueError(f"check_resolution solves the Hopf system in Re (this point is on a trace in {self.param})")
+        return check_hopf(self.channel, self.par, self.U, self.value, self.omega, log=log)
 
     def to_json(self):
         scalars = {k: v for k, v in self.data.items() if not isinstance(v, np.ndarray)}

@@ -33,8 +33,7 @@ from ..loading import load
 from ..branches import BranchRows
 from ..params import RunFailed, make_parameters
 from ..results import state_of
-from ..resolution import (check_curve_points, check_hopf, check_leading_hopf, format_hopf_check,
-                          resolution_note)
+from ..resolution import format_hopf_check, resolution_note
 
 WALL_OMEGA = 0.5       # complex pairs above this frequency are wall modes
 
@@ -176,11 +175,9 @@ def compute_hopf(ctx, st, up):
     resolution = _note(ctx, "Hopf points")
     if st.inputs.get("check_resolution"):
         rows = []
-        for sp in _branch_file(up).data.special_points:
-            if sp.kind == "hopf" and sp.state is not None:
-                rows.append(check_hopf(ctx.channel(), ctx.par(sp.param), sp.state, sp.param,
-                                       sp.data["omega"], log=ctx.log))
-                ctx.log(format_hopf_check(rows[-1]))
+        for h in _branch_file(up).hopf:
+            rows.append(h.check_resolution(log=ctx.log))
+            ctx.log(format_hopf_check(rows[-1]))
         resolution["check"] = rows
     return {"hopf": hopf, "count": len(hopf), "band": b["statistics"].get("eigen_band"),
             "resolution": resolution}
@@ -233,7 +230,7 @@ def compute_neutral(ctx, st, up):
                                log=ctx.log, callback=_curve_progress(ctx, "hopf"))
     resolution = _note(ctx, "neutral curves", i["mesh"])
     if i.get("check_resolution"):
-        resolution["check"] = check_curve_points(ch, ch.par, curves.result["curves"])
+        resolution["check"] = curves.check_resolution()
     return {**curves.summary, "resolution": resolution}
 
 
@@ -269,8 +266,7 @@ def compute_orbit(ctx, st, up):
     orbit.save(str(st.folder / "orbit.npz"))
     resolution = _note(ctx, "orbits and their Hopf points", i["mesh"])
     if i.get("check_resolution"):
-        resolution["check"] = check_leading_hopf(state.channel, state.par, state.U, orbit.meta["eigenvalue"][1],
-                                                 ctx.log)
+        resolution["check"] = state.check_hopf_start(orbit.meta["eigenvalue"][1], ctx.log)
     return {**orbit.to_json(), "files": ["orbit.npz"], "resolution": resolution}
 
 
