@@ -19,6 +19,9 @@ from bifurc import ParameterError
 
 FOLDS = (202.323204, 201.853346)
 FIRST_HOPF = (429.832601, 0.914448)
+# the crossing locator stops at |Re mu| <= 1e-8, and d Re mu / d Re ~ 2e-3 there: the located Re
+# depends on the trace's steps to about 5e-6 (tests/test_accuracy.py: 429.8325967 against 429.8326009)
+HOPF_RE_TOL, HOPF_OMEGA_TOL = 1e-5, 1e-6
 
 
 @pytest.fixture(scope="module")
@@ -106,7 +109,8 @@ def test_plots_and_flow(branch, tmp_path):
 def test_hopf_point_neutral_curve_and_its_file(hopf_branch, tmp_path):
     h = hopf_branch.hopf[0]
     assert h.type == "hopf" and h.branch == "lower"
-    assert (h.re, h.omega) == pytest.approx(FIRST_HOPF, abs=2e-6)
+    assert h.re == pytest.approx(FIRST_HOPF[0], abs=HOPF_RE_TOL)
+    assert h.omega == pytest.approx(FIRST_HOPF[1], abs=HOPF_OMEGA_TOL)
     assert h.l1 is not None and h.criticality in ("supercritical", "subcritical")
     titles = [ax.get_title() for ax in h.plot().axes]                  # its mode's two parts
     assert h.eigenvector is not None and sum("eigenvector" in t for t in titles) == 2
@@ -114,11 +118,14 @@ def test_hopf_point_neutral_curve_and_its_file(hopf_branch, tmp_path):
     c, re, omega = nc.c_lambda, nc.re, nc.omega
     assert c.min() < 100.0 < c.max() and np.all(np.diff(c) > 0)          # one curve, lower end first
     k = int(np.argmin(abs(c - 100.0)))
-    assert c[k] == 100.0 and (re[k], omega[k]) == pytest.approx(FIRST_HOPF, abs=2e-6)
+    assert c[k] == 100.0 and re[k] == pytest.approx(FIRST_HOPF[0], abs=HOPF_RE_TOL)
+    assert omega[k] == pytest.approx(FIRST_HOPF[1], abs=HOPF_OMEGA_TOL)
     for i in (0, len(c) - 1):                 # the ends: an independent eigen solve at the state
         sp = nc.state(i).spectrum(nev=4, band=(1.5, 3))
         mu = sp.eigenvalues[np.argmin(abs(sp.eigenvalues - 1j * omega[i]))]
         assert abs(mu.real) < 1e-7 and mu.imag == pytest.approx(omega[i], abs=1e-7)
+    with pytest.raises(ParameterError, match="store='all' to take states"):
+        hopf_branch.steady(430.0, "lower")          # a trace that kept its special points' states only
     back = bifurc.load(nc.save(tmp_path / "nc.npz"))
     assert type(back) is bifurc.Curve and np.array_equal(back.c_lambda, c) and np.array_equal(back.re, re)
     assert back.par.c_lambda == 100.0 and back.type == "hopf"

@@ -101,7 +101,14 @@ class SteadyBranch(Result):
         if self.param != "re":
             raise ParameterError(f"steady(re, branch) needs a trace in Re (this one is in {self.param})")
         ch = self.channel.with_parameters(re=float(re))
-        U = state_at(ch, self.data, float(re), branch, ch.par)
+        try:
+            U = state_at(ch, self.data, float(re), branch, ch.par)
+        except ParameterError as err:
+            store = self.data.settings.get("parameters", {}).get("store_states")
+            if store == "all":
+                raise
+            raise ParameterError(f"{err} (this trace kept the states of its special points only, "
+                                 f"store={store!r}: trace with store='all' to take states from it)") from None
         return state_of(ch, U, branch)
 
     def plot_flow(self, path=None, index=None, x_range=flow.DEFAULT_X_RANGE):
