@@ -61,3 +61,15 @@ def orbit_method(request, monkeypatch):
     from solvers.orbits import solve_orbit
     monkeypatch.setitem(solve_orbit.__kwdefaults__, "method", request.param)
     return request.param
+
+
+@pytest.fixture(scope="session")
+def first_hopf_trace(tmp_path_factory):
+    """The coarse c_lambda = 100 trace across the first lower-branch Hopf point, Re 424 -> 436
+    with the spectrum at every point (bifurc.Channel.branch: a SteadyBranch; .data is its
+    continuation Branch), shared by tests/test_hopf_channel.py and tests/test_api.py."""
+    import bifurc
+    out = tmp_path_factory.mktemp("hopf") / "h.npz"
+    return bifurc.Channel("coarse", c_lambda=100.0).branch(re=(424.0, 436.0), ds=3.0, stability=True,
+                                                           nev=6, band=(3.0, 4), out=str(out))
+

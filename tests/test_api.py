@@ -36,9 +36,8 @@ def branch(ch, tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def hopf_branch():
-    ch = bifurc.Channel("coarse", c_lambda=100.0)
-    return ch.branch(re=(427.0, 433.0), ds=3.0, stability=True)
+def hopf_branch(first_hopf_trace):
+    return first_hopf_trace                   # Re 424 -> 436 at c_lambda = 100 (conftest)
 
 
 def test_the_tour_steady_branch_folds(ch, branch):

@@ -33,11 +33,8 @@ def _backend():
 
 
 @pytest.fixture(scope="module")
-def across_first_hopf(coarse, tmp_path_factory):
-    path = tmp_path_factory.mktemp("hopf") / "h.npz"
-    par = make_parameters(re=424.0, c_lambda=100.0)
-    return trace_branch(coarse, par, 424.0, 436.0, ds=3.0, out=str(path),
-                        stability={"nev": 6, "band": (3.0, 4), "backend": _backend()})
+def across_first_hopf(first_hopf_trace):
+    return first_hopf_trace.data          # the continuation Branch of the shared trace (conftest)
 
 
 def test_first_hopf_point_of_the_lower_branch(across_first_hopf):
