@@ -5,7 +5,6 @@ import numpy as np
 import pytest
 
 from bifurc import Channel
-from bifurc.params import make_parameters
 
 
 @pytest.fixture(scope="session")
