@@ -34,7 +34,7 @@ from .cycles import START_AMPLITUDE, START_BAND, load_checkpoint_meta, run_cycle
 from .orbit_start import (OrbitRecord, hopf_start, locate_map_hopf, multiplier_settings, normal_form,
                           start_orbits)
 from .orbits import channel_orbit, orbit_cost
-from .params import ParameterError, check_band, check_positive
+from .params import ParameterError, check_backend, check_band, check_nev, check_positive
 from .results import Curve, Curves, Cycle, Orbit, Point, SteadyBranch, SteadyState, Spectrum
 from .stability import DEFAULT_BAND
 
@@ -95,7 +95,7 @@ class Channel(ChannelModel):
                                  "Re starts from low Re")
         options = None
         if stability:
-            options = {"nev": _check_nev(nev), "band": list(_band(band)), "backend": _check_backend(backend)}
+            options = {"nev": check_nev(nev), "band": list(_band(band)), "backend": check_backend(backend)}
         data = trace_branch(ch, ch.par, start, stop, ds=ds, out=out, callback=callback, store_states=store,
                             log=log, stability=options, param=param, branch=branch)
         return SteadyBranch(ch, data, out)
@@ -133,11 +133,11 @@ class Channel(ChannelModel):
         r0, r1 = _pair("re", re)
         c = self.par.c_lambda
         ch = self.with_parameters(re=r0)
-        zero = {"nev": _check_nev(zero_hopf_nev), "backend": backend} if zero_hopf else None
+        zero = {"nev": check_nev(zero_hopf_nev), "backend": backend} if zero_hopf else None
         result = neutral_curves(ch, ch.par, c, r0, r1, label=branch, c_lambda_range=_pair("c_lambda", c_lambda),
                                 re_max=check_positive("re_max", re_max), ds=ds, max_steps=max_steps,
-                                stability={"nev": _check_nev(nev), "band": _band(band),
-                                           "backend": _check_backend(backend)},
+                                stability={"nev": check_nev(nev), "band": _band(band),
+                                           "backend": check_backend(backend)},
                                 callback=callback, log=log, checkpoint=checkpoint, zero_hopf=zero,
                                 only=only, lyapunov=bool(lyapunov))
         summary = curves_summary(result, "hopf")
@@ -274,15 +274,3 @@ def _pair(name, value):
 
 def _band(band):
     return check_band(band)
-
-
-def _check_nev(nev):
-    if not (isinstance(nev, (int, np.integer)) and 1 <= nev <= 200):
-        raise ParameterError(f"nev must be an integer in [1, 200] (got {nev!r})")
-    return int(nev)
-
-
-def _check_backend(backend):
-    if backend not in ("slepc", "arpack"):
-        raise ParameterError(f"backend must be slepc or arpack (got {backend!r})")
-    return backend

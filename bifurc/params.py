@@ -3,6 +3,7 @@ names the parameter and its allowed range."""
 from __future__ import annotations
 
 import math
+import numbers
 
 from channel.mesh import LEVELS
 from channel.parameters import LAWS, OUTLETS, ModelParameters
@@ -145,4 +146,18 @@ def check_band(band):
         raise ParameterError(f"band needs 0 <= omega_max < 1e6 and n_targets in [1, 50] (>= 2 if "
                              f"omega_max > 0); got {band!r}")
     return (w, n)
+
+
+def check_nev(nev):
+    """Eigenvalues per shift: an integer in [1, 200]."""
+    if isinstance(nev, bool) or not isinstance(nev, numbers.Integral) or not 1 <= nev <= 200:
+        raise ParameterError(f"nev must be in [1, 200] (got {nev!r})")
+    return int(nev)
+
+
+def check_backend(backend):
+    """The eigen solver: slepc or arpack."""
+    if backend not in ("slepc", "arpack"):
+        raise ParameterError(f"backend must be slepc or arpack (got {backend!r})")
+    return backend
 

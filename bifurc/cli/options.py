@@ -9,7 +9,7 @@ from contextlib import contextmanager
 from channel.mesh import LEVELS
 
 from ..api import Channel
-from ..params import ParameterError, check_band, check_level, make_parameters
+from ..params import ParameterError, check_backend, check_band, check_level, check_nev, make_parameters
 from ..resolution import resolution_note, validity
 from ..results import state_of
 from ..storage import write_npz
@@ -65,10 +65,8 @@ def parse_band(text):
 
 
 def check_eigen_args(args):
-    if not 1 <= args.nev <= 200:
-        raise ParameterError(f"nev must be in [1, 200] (got {args.nev})")
-    if args.backend not in ("slepc", "arpack"):
-        raise ParameterError(f"backend must be slepc or arpack (got {args.backend!r})")
+    check_nev(args.nev)
+    check_backend(args.backend)
     parse_band(args.band)
 
 

@@ -120,10 +120,7 @@ def _check_args(args):
         raise ParameterError(f"amplitude must be > 0 (got {args.amplitude})")
     if args.continue_to is not None and not args.continue_to > 0:
         raise ParameterError(f"continue-to must be > 0 (got {args.continue_to})")
-    if args.multipliers < 2:
-        raise ParameterError(f"multipliers must be >= 2 (got {args.multipliers})")
-    if not 0 <= args.multiplier_radius < 1:
-        raise ParameterError(f"multiplier-radius must be in [0, 1) (got {args.multiplier_radius})")
+    multiplier_options(args)                 # checks --multipliers, --multiplier-radius, --method
     if not args.ds > 0:
         raise ParameterError(f"ds must be > 0 (got {args.ds})")
     if getattr(args, "re_offset", None) is not None:

@@ -7,7 +7,7 @@ import numpy as np
 
 from .. import flow, plotting
 from ..channel import SteadyPoint, steady_summary
-from ..params import ParameterError, check_band
+from ..params import check_band, check_nev
 from ..problem import ChannelProblem
 from ..resolution import check_eigenvalues, check_hopf, check_leading_hopf, nearest_hopf
 from ..stability import DEFAULT_BAND, EigenSolve, spectrum
@@ -52,8 +52,7 @@ class SteadyState(StateMixin, Result):
         least nev per shift over the band 0 <= Im mu <= band[0] (band: (omega_max, targets
         of the strict solve)), the strip |Re mu| <= 0.05 converged to 1e-10."""
         check_band(band)
-        if not (isinstance(nev, int) and 1 <= nev <= 200):
-            raise ParameterError(f"nev must be an integer in [1, 200] (got {nev!r})")
+        check_nev(nev)
         solve = spectrum(ChannelProblem(self.channel, self.par), self.U, self.par.re, nev=nev,
                          band=tuple(band), backend=backend)
         return Spectrum(self, solve)
